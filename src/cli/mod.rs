@@ -1,0 +1,36 @@
+//! Subcommands. Exit codes: 0 success, 1 an error in the input or the run (the message says
+//! what, where and how to fix it), 2 a usage error caught by the argument parser.
+
+mod generate;
+
+use clap::{Parser, Subcommand};
+
+const ABOUT: &str = "The most uniform distributions of points on the unit sphere.
+
+Generate point sets (lattice points on an icosahedron, spirals, HEALPix, Tegmark's IEAP,
+polar subdivision, random), optimize them by gradient descent under pair potentials on the
+CPU or a GPU, and measure how uniform they are (Del Bono, Nicoletti & Ricci-Tersenghi).";
+
+const EXAMPLES: &str = "Examples:
+  unisphere generate lp --m 3 --n 2 -o lp32.csv     192 lattice points
+  unisphere generate --list 1000                    which exact sizes are near N = 1000
+  unisphere generate healpix --nside 8 -o hp.npy    768 HEALPix centres, numpy-readable";
+
+#[derive(Parser, Debug)]
+#[command(name = "unisphere", version, about = ABOUT, after_help = EXAMPLES)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Make a point set with one of the paper's generators.
+    Generate(generate::GenerateArgs),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Generate(a) => generate::run(a),
+    }
+}

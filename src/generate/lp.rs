@@ -1,0 +1,71 @@
+//! Icosadeltahedral Lattice Points LP(m, n) (Altschuler et al. 1997; the paper's LP):
+//! the Eisenstein lattice k + lζ, ζ = e^{iπ/3}, inside the triangle 0, m+nζ, mζ+nζ²,
+//! mapped onto each icosahedron face and projected centrally onto the sphere.
+
+use super::icosahedron::{vertex_key, Icosahedron, VertexKey};
+use crate::points::PointSet;
+use glam::DVec3;
+use std::collections::BTreeSet;
+
+/// N = 10(m² + mn + n²) + 2.
+pub fn lp_count(m: u32, n: u32) -> usize {
+    let (m, n) = (m as usize, n as usize);
+    10 * (m * m + m * n + n * n) + 2
+}
+
+/// Lattice points LP(m, n), m ≥ n ≥ 0, m ≥ 1.
+pub fn lp(m: u32, n: u32) -> Result<PointSet, String> {
+    if m < 1 || n > m {
+        return Err(format!(
+            "LP(m, n) needs m ≥ 1 and 0 ≤ n ≤ m, got m = {m}, n = {n}"
+        ));
+    }
+    let (mi, ni) = (m as i64, n as i64);
+    let d = mi * mi + mi * ni + ni * ni;
+    // z = k + lζ has barycentric coordinates (d − a − b, a, b)/d on (0, w1, w2), where
+    // z·conj(w1) = a + bζ: a = k(m+n) + ln, b = lm − kn (all integers, so the test is exact).
+    let mut weights = Vec::new();
+    for k in -ni..=mi {
+        for l in 0..=mi + ni {
+            let a = k * (mi + ni) + l * ni;
+            let b = l * mi - k * ni;
+            if a >= 0 && b >= 0 && a + b <= d {
+                weights.push([d - a - b, a, b]);
+            }
+        }
+    }
+    let ico = Icosahedron::new();
+    // The face lattice is invariant under the rotation cycling its corners, and two faces
+    // glued with consistent orientation continue each other's lattice, so any
+    // counter-clockwise corner order works.
+    let keys: BTreeSet<VertexKey> = ico
+        .faces
+        .iter()
+        .flat_map(|&f| weights.iter().map(move |&w| vertex_key(f, w)))
+        .collect();
+    let points = keys.iter().map(|key| {
+        key.iter()
+            .fold(DVec3::ZERO, |acc, &(v, w)| acc + ico.vertices[v] * w as f64)
+    });
+    let set = PointSet::from_directions(points);
+    debug_assert_eq!(set.len(), lp_count(m, n));
+    Ok(set)
+}
+
+/// The (m, n) whose N is closest to `target` (ties: the more symmetric, smaller m − n).
+pub fn lp_nearest(target: usize) -> (u32, u32) {
+    let mut best = (1, 0);
+    let mut best_key = (usize::MAX, u32::MAX);
+    let mut m = 1u32;
+    while lp_count(m, 0) <= target.saturating_mul(2).max(12) {
+        for n in 0..=m {
+            let key = (lp_count(m, n).abs_diff(target), m - n);
+            if key < best_key {
+                best_key = key;
+                best = (m, n);
+            }
+        }
+        m += 1;
+    }
+    best
+}

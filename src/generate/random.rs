@@ -1,0 +1,26 @@
+//! Points uniform on the sphere: normalized standard-normal vectors from a seeded ChaCha RNG.
+
+use crate::points::PointSet;
+use glam::DVec3;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+
+pub fn random(count: usize, seed: u64) -> Result<PointSet, String> {
+    if count < 1 {
+        return Err("random needs at least 1 point".into());
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut points = Vec::with_capacity(count);
+    while points.len() < count {
+        let v = DVec3::new(
+            StandardNormal.sample(&mut rng),
+            StandardNormal.sample(&mut rng),
+            StandardNormal.sample(&mut rng),
+        );
+        let r = v.length();
+        if r > 1e-6 {
+            points.push(v / r);
+        }
+    }
+    Ok(PointSet::new(points))
+}

@@ -1,0 +1,10 @@
+//! unisphere: the most uniform distributions of points on the unit sphere.
+//!
+//! Generators ([`generate`]), a point-set type with file formats ([`points`]), potentials
+//! and optimizers, and the uniformity measures of Del Bono, Nicoletti & Ricci-Tersenghi,
+//! "The most uniform distribution of points on the sphere".
+
+pub mod generate;
+pub mod points;
+
+pub use points::PointSet;

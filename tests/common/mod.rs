@@ -1,0 +1,53 @@
+#![allow(dead_code)]
+//! Helpers shared by the integration tests.
+
+use glam::DVec3;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use unisphere::PointSet;
+
+/// Largest distance from a transformed point to its nearest point of the set (brute force,
+/// independent of the library's neighbour search).
+pub fn max_mismatch(set: &PointSet, f: impl Fn(DVec3) -> DVec3) -> f64 {
+    set.points
+        .iter()
+        .map(|&p| {
+            let q = f(p);
+            set.points
+                .iter()
+                .map(|&r| r.distance(q))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Minimum pairwise distance by brute force.
+pub fn min_distance(set: &PointSet) -> f64 {
+    let mut d = f64::INFINITY;
+    for i in 0..set.len() {
+        for j in i + 1..set.len() {
+            d = d.min(set.points[i].distance(set.points[j]));
+        }
+    }
+    d
+}
+
+pub fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_unisphere"))
+}
+
+pub fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("binary runs")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+pub fn tmp(dir: &tempfile::TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
+}
