@@ -4,7 +4,10 @@
 //! and optimizers, and the uniformity measures of Del Bono, Nicoletti & Ricci-Tersenghi,
 //! "The most uniform distribution of points on the sphere".
 
+pub mod backend;
 pub mod generate;
+pub mod optimize;
 pub mod points;
+pub mod potential;
 
 pub use points::PointSet;

@@ -1,0 +1,73 @@
+//! Backends compute the energy E = Σ_{i<j} V(r_ij) of a point set and its gradient.
+//! `cpu-f64` is the reference; `cpu` is the fast vectorized path; `gpu` runs WGSL on wgpu.
+
+pub mod cpu;
+pub mod reference;
+pub mod simd;
+
+use crate::potential::Potential;
+
+/// Energy and gradient of a point set: what every optimizer needs.
+pub trait Backend {
+    /// What runs: "cpu-f64", "cpu (avx512)", "gpu (NVIDIA H100)".
+    fn name(&self) -> String;
+    /// E = Σ_{i<j} V(|x_i − x_j|) at the unit vectors `x` (flat, 3N) and its Euclidean
+    /// gradient, written to `grad` (3N).
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64>;
+    /// Relative rounding level of the energies and gradients this backend returns.
+    fn precision(&self) -> f64;
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackendKind {
+    /// A hardware GPU when one is present, else `cpu`.
+    Auto,
+    /// Fast mixed precision: f32 pair terms (double-f32 coordinate differences), f64 sums,
+    /// AVX-512 / AVX2 / portable SIMD chosen at run time, all cores.
+    Cpu,
+    /// The f64 reference, with compensated sums.
+    CpuF64,
+    /// WGSL compute shaders through wgpu (any adapter, lavapipe included).
+    Gpu,
+}
+
+/// Builds the backend for `kind` and potential `pot`.
+pub fn make(kind: BackendKind, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
+    Ok(match kind {
+        BackendKind::Cpu | BackendKind::Auto => Box::new(cpu::Fast::new(pot)),
+        BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),
+        BackendKind::Gpu => anyhow::bail!("the GPU backend is not built yet"),
+    })
+}
+
+/// Neumaier's compensated sum.
+#[derive(Clone, Copy, Default, Debug)]
+pub struct KahanSum {
+    sum: f64,
+    c: f64,
+}
+
+impl KahanSum {
+    #[inline]
+    pub fn add(&mut self, x: f64) {
+        let t = self.sum + x;
+        if self.sum.abs() >= x.abs() {
+            self.c += (self.sum - t) + x;
+        } else {
+            self.c += (x - t) + self.sum;
+        }
+        self.sum = t;
+    }
+    pub fn value(&self) -> f64 {
+        self.sum + self.c
+    }
+}
+
+impl std::iter::Sum<f64> for KahanSum {
+    fn sum<I: Iterator<Item = f64>>(iter: I) -> Self {
+        let mut k = KahanSum::default();
+        iter.for_each(|x| k.add(x));
+        k
+    }
+}

@@ -1,0 +1,66 @@
+//! `cpu-f64`: the reference backend. Straight all-pairs sums in f64, compensated, one
+//! row per point (each pair is evaluated from both sides, so rows are independent).
+
+use super::{Backend, KahanSum};
+use crate::potential::Potential;
+use glam::DVec3;
+use rayon::prelude::*;
+
+pub struct Reference {
+    pub pot: Potential,
+}
+
+impl Reference {
+    pub fn new(pot: Potential) -> Reference {
+        Reference { pot }
+    }
+}
+
+/// Row i of the all-pairs sum: Σ_{j≠i} V(r_ij) and Σ_{j≠i} V'(r_ij) (x_i − x_j)/r_ij.
+pub fn row(pot: &Potential, pts: &[DVec3], i: usize) -> (f64, DVec3) {
+    let xi = pts[i];
+    let mut e = KahanSum::default();
+    let (mut gx, mut gy, mut gz) = (
+        KahanSum::default(),
+        KahanSum::default(),
+        KahanSum::default(),
+    );
+    for (j, &xj) in pts.iter().enumerate() {
+        if j == i {
+            continue;
+        }
+        let d = xi - xj;
+        let r = d.length();
+        let (v, dv) = pot.value_slope(r);
+        e.add(v);
+        let s = dv / r;
+        gx.add(s * d.x);
+        gy.add(s * d.y);
+        gz.add(s * d.z);
+    }
+    (e.value(), DVec3::new(gx.value(), gy.value(), gz.value()))
+}
+
+impl Backend for Reference {
+    fn name(&self) -> String {
+        "cpu-f64".into()
+    }
+
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64> {
+        let pts: Vec<DVec3> = x.chunks_exact(3).map(DVec3::from_slice).collect();
+        let rows: Vec<f64> = grad
+            .par_chunks_mut(3)
+            .enumerate()
+            .map(|(i, g)| {
+                let (e, gi) = row(&self.pot, &pts, i);
+                g.copy_from_slice(&gi.to_array());
+                e
+            })
+            .collect();
+        Ok(0.5 * rows.into_iter().sum::<KahanSum>().value())
+    }
+
+    fn precision(&self) -> f64 {
+        1e-14
+    }
+}

@@ -1,0 +1,169 @@
+//! L-BFGS on f(y) = E(y_i/|y_i|), y ∈ R^{3N} unconstrained: the sphere constraint is built
+//! into the parametrization, so a plain quasi-Newton method applies. ∇_y f = P_i ∇E_i / |y_i|
+//! with P_i the tangent projector at x_i. Backtracking line search that accepts a step by
+//! the Armijo rule or, once energy differences sink below the backend's rounding level, by
+//! the approximate Wolfe conditions of Hager & Zhang (2005): the energy rises by no more
+//! than that rounding level and the directional derivative has dropped to at most
+//! 0.8·|φ'(0)| — so f32 backends keep converging on their (accurate) gradients. Steps are
+//! capped so no point moves more than half the typical spacing.
+
+use super::gd::max_norm;
+use super::{project_tangent, Options, Outcome, Run, StopReason};
+use crate::points::PointSet;
+use crate::potential::default_r0;
+use std::collections::VecDeque;
+
+const HISTORY: usize = 8;
+const ARMIJO: f64 = 1e-4;
+/// Approximate Wolfe: φ'(t) ≤ (2δ − 1)·φ'(0) with δ = 0.1.
+const APPROX_WOLFE: f64 = -0.8;
+const MAX_BACKTRACKS: usize = 30;
+const STALL_STEPS: usize = 30;
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// x = y/|y| per point; also returns |y_i|.
+fn unit(y: &[f64], x: &mut [f64], len: &mut [f64]) {
+    for ((yi, xi), l) in y
+        .chunks_exact(3)
+        .zip(x.chunks_exact_mut(3))
+        .zip(len.iter_mut())
+    {
+        *l = (yi[0] * yi[0] + yi[1] * yi[1] + yi[2] * yi[2]).sqrt();
+        for k in 0..3 {
+            xi[k] = yi[k] / *l;
+        }
+    }
+}
+
+/// Evaluates f and ∇_y f at y; returns (energy, relative tangential gradient).
+fn eval(
+    run: &mut Run,
+    y: &[f64],
+    x: &mut [f64],
+    len: &mut [f64],
+    g: &mut [f64],
+) -> anyhow::Result<(f64, f64)> {
+    unit(y, x, len);
+    let e = run.eval(x, g)?;
+    let rel = project_tangent(x, g);
+    for (gi, l) in g.chunks_exact_mut(3).zip(len.iter()) {
+        for v in gi {
+            *v /= l;
+        }
+    }
+    Ok((e, rel))
+}
+
+pub(super) fn run(start: &PointSet, mut run: Run, opts: &Options) -> anyhow::Result<Outcome> {
+    let n = start.len();
+    let dim = 3 * n;
+    let spacing = default_r0(n);
+    let mut y = start.to_flat();
+    let (mut x, mut len, mut g) = (vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
+    let (mut energy, mut grad) = eval(&mut run, &y, &mut x, &mut len, &mut g)?;
+    let (mut y_new, mut x_new, mut len_new, mut g_new) =
+        (vec![0.0; dim], vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
+    let mut history: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new(); // (s, Δg, 1/(s·Δg))
+    let mut d = vec![0.0; dim];
+    let mut alpha = vec![0.0; HISTORY];
+    let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad));
+    run.record(0, energy, grad, 0.0);
+    let reason = loop {
+        if grad <= opts.gtol {
+            break StopReason::Converged;
+        }
+        if steps >= opts.max_steps {
+            break StopReason::MaxSteps;
+        }
+        // Two-loop recursion: d = −H ∇f.
+        d.copy_from_slice(&g);
+        for (k, (s, yk, rho)) in history.iter().enumerate().rev() {
+            alpha[k] = rho * dot(s, &d);
+            d.iter_mut().zip(yk).for_each(|(di, v)| *di -= alpha[k] * v);
+        }
+        let gamma = match history.back() {
+            Some((_, yk, rho)) => 1.0 / (rho * dot(yk, yk)),
+            None => 0.1 * spacing / max_norm(&g).max(f64::MIN_POSITIVE),
+        };
+        d.iter_mut().for_each(|v| *v *= gamma);
+        for (k, (s, yk, rho)) in history.iter().enumerate() {
+            let beta = rho * dot(yk, &d);
+            d.iter_mut()
+                .zip(s)
+                .for_each(|(di, v)| *di += (alpha[k] - beta) * v);
+        }
+        d.iter_mut().for_each(|v| *v = -*v);
+        let mut slope = dot(&g, &d);
+        if slope >= 0.0 {
+            // Not a descent direction (noise or a bad curvature pair): restart from −∇f.
+            history.clear();
+            let scale = 0.1 * spacing / max_norm(&g).max(f64::MIN_POSITIVE);
+            d.iter_mut().zip(&g).for_each(|(di, gi)| *di = -scale * gi);
+            slope = dot(&g, &d);
+        }
+        // Cap the largest point move at half the spacing.
+        let dmax = max_norm(&d);
+        let mut t = if dmax > 0.5 * spacing {
+            0.5 * spacing / dmax
+        } else {
+            1.0
+        };
+        let mut accepted = None;
+        for _ in 0..MAX_BACKTRACKS {
+            y_new
+                .iter_mut()
+                .zip(&y)
+                .zip(&d)
+                .for_each(|((yn, yi), di)| *yn = yi + t * di);
+            let (e_new, rel_new) = eval(&mut run, &y_new, &mut x_new, &mut len_new, &mut g_new)?;
+            let noise = run.backend.precision() * energy.abs();
+            if e_new <= energy + ARMIJO * t * slope
+                || (e_new <= energy + noise && dot(&g_new, &d) <= APPROX_WOLFE * slope)
+            {
+                accepted = Some((e_new, rel_new));
+                break;
+            }
+            t *= 0.5;
+        }
+        let Some((e_new, rel_new)) = accepted else {
+            if history.is_empty() {
+                break StopReason::NoProgress;
+            }
+            history.clear();
+            continue;
+        };
+        // Curvature pair; skipped when s·Δg ≤ 0 (keeps H positive definite).
+        let s: Vec<f64> = y_new.iter().zip(&y).map(|(a, b)| a - b).collect();
+        let dg: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
+        let sy = dot(&s, &dg);
+        if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&dg, &dg).sqrt() {
+            if history.len() == HISTORY {
+                history.pop_front();
+            }
+            history.push_back((s, dg, 1.0 / sy));
+        }
+        std::mem::swap(&mut y, &mut y_new);
+        std::mem::swap(&mut x, &mut x_new);
+        std::mem::swap(&mut g, &mut g_new);
+        std::mem::swap(&mut len, &mut len_new);
+        energy = e_new;
+        grad = rel_new;
+        steps += 1;
+        run.record(steps, energy, grad, t);
+        // Stalled at the backend's precision: neither the energy (beyond its rounding level)
+        // nor the best gradient (by 10 %) improved for STALL_STEPS steps.
+        if energy < best.0 - 1e-3 * run.backend.precision() * energy.abs() || grad < 0.9 * best.1 {
+            best = (best.0.min(energy), best.1.min(grad));
+            stalled = 0;
+        } else {
+            stalled += 1;
+            if stalled >= STALL_STEPS {
+                break StopReason::NoProgress;
+            }
+        }
+    };
+    Ok(run.finish(x, energy, grad, steps, reason))
+}

@@ -1,0 +1,186 @@
+//! The pair potentials of the paper, defined once.
+//!
+//! Every potential is V(r) = c · r^(−α) · e^(−β r) with r the Euclidean chord:
+//!
+//! | kind | c | β | paper |
+//! | --- | --- | --- | --- |
+//! | V1 | 1 | 0 | r^−α (Coulomb: α = 1; Riesz s-energy: α = s) |
+//! | V2 | 1 | 1/r0 | e^(−r/r0) r^−α |
+//! | V3 | r0^α | 0 | (r0/r)^α |
+//! | V4 | r0^α | 1/r0 | (r0/r)^α e^(−r/r0) |
+//!
+//! with r0 = √(16η/N), η = π/√12 (the hexagonal nearest-neighbour distance) unless given.
+//! dV/dr = −V (α/r + β). The f64 reference evaluates [`Potential::value_slope`]; the fast
+//! CPU and WGSL kernels evaluate the same V in the scaled form of [`Scaled`], and a test
+//! holds the forms equal.
+
+use std::fmt;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Kind {
+    /// r^−α
+    V1,
+    /// e^(−r/r0) r^−α
+    V2,
+    /// (r0/r)^α
+    V3,
+    /// (r0/r)^α e^(−r/r0)
+    V4,
+    /// 1/r: V1 with α = 1
+    Coulomb,
+    /// r^−s: V1 with α = s (give s with --alpha)
+    Riesz,
+}
+
+impl fmt::Display for Kind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = match self {
+            Kind::V1 => "v1",
+            Kind::V2 => "v2",
+            Kind::V3 => "v3",
+            Kind::V4 => "v4",
+            Kind::Coulomb => "coulomb",
+            Kind::Riesz => "riesz",
+        };
+        f.write_str(s)
+    }
+}
+
+/// η = π/√12, the packing density of the hexagonal lattice.
+pub const ETA: f64 = 0.906_899_682_117_108_9;
+
+/// r0 = √(16η/N): the nearest-neighbour distance of a hexagonal packing of N points.
+pub fn default_r0(n: usize) -> f64 {
+    (16.0 * ETA / n as f64).sqrt()
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Potential {
+    pub kind: Kind,
+    pub alpha: f64,
+    pub r0: f64,
+}
+
+/// V = scale · (r0/r)^α · e^(−β r): the form the f32 kernels use. Values of (r0/r)^α stay
+/// near 1 for any N and α, so f32 never overflows; `scale` = c·r0^(−α) is applied in f64.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scaled {
+    pub scale: f64,
+    pub r0: f64,
+    pub alpha: f64,
+    pub beta: f64,
+    /// α as an integer when it is one (≤ 64): kernels then multiply instead of calling pow.
+    pub int_alpha: Option<u32>,
+}
+
+impl Potential {
+    /// `alpha` must be finite and > 0; `r0` (default √(16η/N)) finite and > 0.
+    /// Coulomb fixes α = 1 and rejects any other `alpha`.
+    pub fn new(
+        kind: Kind,
+        alpha: Option<f64>,
+        r0: Option<f64>,
+        n: usize,
+    ) -> Result<Potential, String> {
+        let alpha = match (kind, alpha) {
+            (Kind::Coulomb, None) => 1.0,
+            (Kind::Coulomb, Some(a)) if a == 1.0 => 1.0,
+            (Kind::Coulomb, Some(a)) => {
+                return Err(format!(
+                    "coulomb has α = 1; for α = {a} use --potential v1 --alpha {a}"
+                ))
+            }
+            (_, Some(a)) => a,
+            (_, None) => {
+                return Err(format!(
+                    "--potential {kind} needs --alpha (the paper's best: --potential v3 --alpha 7)"
+                ))
+            }
+        };
+        if !(alpha.is_finite() && alpha > 0.0) {
+            return Err(format!("--alpha must be a finite number > 0, got {alpha}"));
+        }
+        let r0 = match r0 {
+            Some(r) if !(r.is_finite() && r > 0.0) => {
+                return Err(format!("--r0 must be a finite number > 0, got {r}"))
+            }
+            Some(r) => r,
+            None if n == 0 => return Err("r0 needs at least one point".into()),
+            None => default_r0(n),
+        };
+        Ok(Potential { kind, alpha, r0 })
+    }
+
+    pub fn coulomb() -> Potential {
+        Potential {
+            kind: Kind::Coulomb,
+            alpha: 1.0,
+            r0: 1.0,
+        }
+    }
+
+    /// (c, β) of V = c · r^(−α) · e^(−β r).
+    fn c_beta(&self) -> (f64, f64) {
+        match self.kind {
+            Kind::V1 | Kind::Coulomb | Kind::Riesz => (1.0, 0.0),
+            Kind::V2 => (1.0, 1.0 / self.r0),
+            Kind::V3 => (self.r0.powf(self.alpha), 0.0),
+            Kind::V4 => (self.r0.powf(self.alpha), 1.0 / self.r0),
+        }
+    }
+
+    fn int_alpha(&self) -> Option<u32> {
+        (self.alpha.fract() == 0.0 && self.alpha <= 64.0).then_some(self.alpha as u32)
+    }
+
+    /// V(r) and dV/dr in f64: the reference definition.
+    #[inline]
+    pub fn value_slope(&self, r: f64) -> (f64, f64) {
+        let (c, beta) = self.c_beta();
+        let p = match self.int_alpha() {
+            Some(k) => r.recip().powi(k as i32),
+            None => r.powf(-self.alpha),
+        };
+        let v = if beta == 0.0 {
+            c * p
+        } else {
+            c * p * (-beta * r).exp()
+        };
+        (v, -v * (self.alpha / r + beta))
+    }
+
+    pub fn value(&self, r: f64) -> f64 {
+        self.value_slope(r).0
+    }
+
+    pub fn scaled(&self) -> Scaled {
+        let (c, beta) = self.c_beta();
+        Scaled {
+            scale: c * self.r0.powf(-self.alpha),
+            r0: self.r0,
+            alpha: self.alpha,
+            beta,
+            int_alpha: self.int_alpha(),
+        }
+    }
+}
+
+impl Scaled {
+    /// V and dV/dr/r from the scaled form, in f64 (what the f32 kernels approximate).
+    pub fn value_slope_over_r(&self, r: f64) -> (f64, f64) {
+        let w = (self.r0 / r).powf(self.alpha) * (-self.beta * r).exp();
+        let v = self.scale * w;
+        (v, -v * (self.alpha / (r * r) + self.beta / r))
+    }
+}
+
+impl fmt::Display for Potential {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.kind {
+            Kind::Coulomb => write!(f, "coulomb"),
+            Kind::V1 | Kind::Riesz => write!(f, "{} α={}", self.kind, self.alpha),
+            _ => write!(f, "{} α={} r0={:.6}", self.kind, self.alpha, self.r0),
+        }
+    }
+}
