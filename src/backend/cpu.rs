@@ -1,17 +1,16 @@
-//! `cpu`: the fast backend. Pair terms in f32 SIMD lanes, coordinates as double-f32
-//! (hi + lo) so that differences of nearby points keep f64-like accuracy, row sums flushed
-//! to f64 every block, rows spread over all cores with rayon. The kernel for AVX-512,
-//! AVX2+FMA or portable lanes is picked at run time.
+//! `cpu`: the fast backend. Each unordered pair is evaluated once (Newton's third law), in
+//! tiles of 512 × 512 points spread over all cores with rayon. Pair terms are f32 SIMD
+//! lanes, coordinates double-f32 (hi + lo) so that differences of nearby points keep
+//! f64-like accuracy, partial sums flushed to f64 every few dozen terms. The kernel for
+//! AVX-512, AVX2+FMA or portable lanes is picked at run time.
 
 use super::simd::{Lanes, Portable};
 use super::{Backend, KahanSum};
 use crate::potential::{Potential, Scaled};
 use rayon::prelude::*;
 
-/// j-points per f32 partial sum before it is added into f64.
+/// Points per tile side: a tile's columns (6 × 512 f32) and their gradients stay in L1.
 const BLOCK: usize = 512;
-/// Rows per rayon task.
-const ROWS_PER_TASK: usize = 32;
 /// Coordinate of the padding points.
 const PAD: f32 = 1e3;
 
@@ -106,21 +105,25 @@ unsafe fn pow_int<L: Lanes, const A: u32>(y: L, y2: L) -> L {
     p
 }
 
-/// Accumulators of one row over one block, in f32 lanes.
-struct Acc<L> {
-    e: L,
-    g: [L; 3],
-}
+/// Lane indices 0, 1, 2, … (for masks by index).
+static IOTA: [f32; 16] = [
+    0., 1., 2., 3., 4., 5., 6., 7., 8., 9., 10., 11., 12., 13., 14., 15.,
+];
 
-/// One vector of j's against row i. `MASKED` drops lanes outside 0 < r² < 4.5 (the self
-/// pair and the padding); only the vectors that hold them pay for it.
+/// One vector of j's against point i, each unordered pair once: the pair's w is added to
+/// the energy, s·(x_i − x_j) to i's gradient (in registers) and subtracted from j's (in the
+/// tile buffer `gj`). `MASKED` keeps only lanes with i < j < n: the diagonal tile's vector
+/// that holds i, and the padding at the end.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     soa: &Soa,
     k: Consts,
     xi: &[(L, L); 3],
-    j: usize,
-    acc: &mut Acc<L>,
+    (i, j): (usize, usize),
+    gj: *mut f32,
+    acc_e: &mut L,
+    acc_g: &mut [L; 3],
 ) {
     let d = |c: usize| {
         let h = L::sub(xi[c].0, L::load(soa.hi[c].as_ptr().add(j)));
@@ -128,11 +131,7 @@ unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     };
     let (dx, dy, dz) = (d(0), d(1), d(2));
     let r2 = L::fma(dx, dx, L::fma(dy, dy, L::mul(dz, dz)));
-    let y = L::rsqrt(if MASKED {
-        L::keep_between(r2, L::splat(1e-30), L::splat(4.5), r2)
-    } else {
-        r2
-    });
+    let y = L::rsqrt(r2);
     let y2 = L::mul(y, y);
     let q = L::mul(L::splat(k.r0), y);
     let mut w = if A > 0 {
@@ -141,7 +140,7 @@ unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
         // (r0/r)^α = 2^(α·log2 q)
         L::exp2(L::mul(L::splat(k.alpha), L::log2(q)))
     };
-    let s = if EXP {
+    let mut s = if EXP {
         let r = L::mul(r2, y);
         w = L::mul(w, L::exp2(L::mul(r, L::splat(k.beta_log2e))));
         L::mul(
@@ -151,74 +150,83 @@ unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     } else {
         L::mul(w, y2)
     };
-    let (w, s) = if MASKED {
-        (
-            L::keep_between(r2, L::splat(1e-30), L::splat(4.5), w),
-            L::keep_between(r2, L::splat(1e-30), L::splat(4.5), s),
-        )
-    } else {
-        (w, s)
-    };
-    acc.e = L::add(acc.e, w);
-    acc.g[0] = L::fma(s, dx, acc.g[0]);
-    acc.g[1] = L::fma(s, dy, acc.g[1]);
-    acc.g[2] = L::fma(s, dz, acc.g[2]);
+    if MASKED {
+        let idx = L::add(L::splat(j as f32), L::load(IOTA.as_ptr()));
+        let (lo, hi) = (L::splat(i as f32), L::splat(soa.n as f32 - 0.5));
+        w = L::keep_between(idx, lo, hi, w);
+        s = L::keep_between(idx, lo, hi, s);
+    }
+    *acc_e = L::add(*acc_e, w);
+    for (c, dc) in [dx, dy, dz].into_iter().enumerate() {
+        let f = L::mul(s, dc);
+        acc_g[c] = L::add(acc_g[c], f);
+        let p = gj.add(c * BLOCK);
+        L::sub(L::load(p), f).store(p);
+    }
 }
 
-/// Rows `first..first + energy.len()` of the all-pairs sum: writes each row's Σ w and
-/// Σ s·(x_i − x_j) (before the f64 factors). Blocks of j are the outer loop so that each
-/// block is read from L1 by every row of the task, not from L2 once per row.
+/// Rows of j-points' gradients are flushed from f32 to f64 this often (in rows i).
+const FLUSH_ROWS: usize = 64;
+
+/// Tile (block bi of rows) × (block bj ≥ bi of columns), pairs i < j only. Adds to the
+/// thread's f64 gradient `g` (unscaled) and returns the tile's Σ w.
 #[inline(always)]
-unsafe fn rows<L: Lanes, const EXP: bool, const A: u32>(
+unsafe fn tile<L: Lanes, const EXP: bool, const A: u32>(
     soa: &Soa,
     k: Consts,
-    first: usize,
-    grad: &mut [f64],
-    energy: &mut [f64],
-) {
-    let padded = soa.hi[0].len();
-    // The last vector holding a real point; vectors past it are all padding.
-    let last = (soa.n - 1) / L::N * L::N;
-    energy.fill(0.0);
-    grad.fill(0.0);
-    for block in (0..padded).step_by(BLOCK) {
-        for (local, e_out) in energy.iter_mut().enumerate() {
-            let i = first + local;
-            let xi = [0, 1, 2].map(|c| (L::splat(soa.hi[c][i]), L::splat(soa.lo[c][i])));
-            let own = i / L::N * L::N;
-            let mut acc = Acc {
-                e: L::splat(0.0),
-                g: [L::splat(0.0); 3],
-            };
-            let mut j = block;
-            while j < block + BLOCK {
-                if j == own || j >= last {
-                    if j <= last {
-                        pairs::<L, EXP, A, true>(soa, k, &xi, j, &mut acc);
-                    }
-                } else {
-                    pairs::<L, EXP, A, false>(soa, k, &xi, j, &mut acc);
-                }
-                j += L::N;
-            }
-            *e_out += L::sum(acc.e) as f64;
+    (bi, bj): (usize, usize),
+    g: &mut [f64],
+) -> f64 {
+    let (j0, j1) = (bj * BLOCK, (bj + 1) * BLOCK);
+    let last = (soa.n - 1) / L::N * L::N; // the vector holding the last real point
+    let mut gj = [0.0f32; 3 * BLOCK];
+    let mut energy = 0.0f64;
+    let rows = bi * BLOCK..((bi + 1) * BLOCK).min(soa.n);
+    let flush = |gj: &mut [f32; 3 * BLOCK], g: &mut [f64]| {
+        for jl in 0..BLOCK.min(soa.n.saturating_sub(j0)) {
             for c in 0..3 {
-                grad[3 * local + c] += L::sum(acc.g[c]) as f64;
+                g[3 * (j0 + jl) + c] += gj[c * BLOCK + jl] as f64;
             }
         }
+        gj.fill(0.0);
+    };
+    for (count, i) in rows.enumerate() {
+        let xi = [0, 1, 2].map(|c| (L::splat(soa.hi[c][i]), L::splat(soa.lo[c][i])));
+        let (mut acc_e, mut acc_g) = (L::splat(0.0), [L::splat(0.0); 3]);
+        // On the diagonal tile start at the vector holding i (j > i); elsewhere at j0.
+        let own = i / L::N * L::N;
+        let mut j = if bi == bj { own } else { j0 };
+        while j < j1 && j <= last {
+            let gp = gj.as_mut_ptr().add(j - j0);
+            if j == own || j == last {
+                pairs::<L, EXP, A, true>(soa, k, &xi, (i, j), gp, &mut acc_e, &mut acc_g);
+            } else {
+                pairs::<L, EXP, A, false>(soa, k, &xi, (i, j), gp, &mut acc_e, &mut acc_g);
+            }
+            j += L::N;
+        }
+        energy += L::sum(acc_e) as f64;
+        for c in 0..3 {
+            g[3 * i + c] += L::sum(acc_g[c]) as f64;
+        }
+        if (count + 1) % FLUSH_ROWS == 0 {
+            flush(&mut gj, g);
+        }
     }
+    flush(&mut gj, g);
+    energy
 }
 
 macro_rules! entry {
     ($name:ident, $lanes:ty, $($feature:literal)?) => {
         $(#[target_feature(enable = $feature)])?
-        unsafe fn $name(soa: &Soa, k: Consts, exp: bool, int_alpha: u32, first: usize, grad: &mut [f64], energy: &mut [f64]) {
+        unsafe fn $name(soa: &Soa, k: Consts, exp: bool, int_alpha: u32, tile_ij: (usize, usize), g: &mut [f64]) -> f64 {
             macro_rules! go {
                 ($a:literal) => {
                     if exp {
-                        rows::<$lanes, true, $a>(soa, k, first, grad, energy)
+                        tile::<$lanes, true, $a>(soa, k, tile_ij, g)
                     } else {
-                        rows::<$lanes, false, $a>(soa, k, first, grad, energy)
+                        tile::<$lanes, false, $a>(soa, k, tile_ij, g)
                     }
                 };
             }
@@ -232,10 +240,10 @@ macro_rules! entry {
 }
 
 #[cfg(target_arch = "x86_64")]
-entry!(rows_avx512, super::simd::Avx512, "avx512f");
+entry!(tile_avx512, super::simd::Avx512, "avx512f");
 #[cfg(target_arch = "x86_64")]
-entry!(rows_avx2, super::simd::Avx2, "avx2,fma");
-entry!(rows_portable, Portable,);
+entry!(tile_avx2, super::simd::Avx2, "avx2,fma");
+entry!(tile_portable, Portable,);
 
 pub struct Fast {
     pub pot: Potential,
@@ -286,30 +294,46 @@ impl Backend for Fast {
         let c = sc.scale;
         let int_alpha = sc.int_alpha.filter(|a| INT_ALPHAS.contains(a)).unwrap_or(0);
         let exp = sc.beta != 0.0;
-        let mut energy = vec![0.0f64; soa.n];
         let isa = self.isa;
-        grad.par_chunks_mut(3 * ROWS_PER_TASK)
-            .zip(energy.par_chunks_mut(ROWS_PER_TASK))
-            .enumerate()
-            .for_each(|(t, (g, e))| {
-                let first = t * ROWS_PER_TASK;
-                // SAFETY: each entry point runs only when `Isa::detect` found its feature.
-                unsafe {
-                    match isa {
-                        #[cfg(target_arch = "x86_64")]
-                        Isa::Avx512 => rows_avx512(&soa, k, exp, int_alpha, first, g, e),
-                        #[cfg(target_arch = "x86_64")]
-                        Isa::Avx2 => rows_avx2(&soa, k, exp, int_alpha, first, g, e),
-                        _ => rows_portable(&soa, k, exp, int_alpha, first, g, e),
-                    }
-                }
-            });
+        let nb = soa.n.div_ceil(BLOCK);
+        let tiles: Vec<(usize, usize)> = (0..nb)
+            .flat_map(|bi| (bi..nb).map(move |bj| (bi, bj)))
+            .collect();
+        // Each thread sums into its own gradient; the partial gradients are added at the end.
+        let (g_sum, e_sum) = tiles
+            .par_iter()
+            .fold(
+                || (vec![0.0f64; 3 * soa.n], KahanSum::default()),
+                |(mut g, mut e), &t| {
+                    // SAFETY: each entry point runs only when `Isa::detect` found its feature.
+                    let te = unsafe {
+                        match isa {
+                            #[cfg(target_arch = "x86_64")]
+                            Isa::Avx512 => tile_avx512(&soa, k, exp, int_alpha, t, &mut g),
+                            #[cfg(target_arch = "x86_64")]
+                            Isa::Avx2 => tile_avx2(&soa, k, exp, int_alpha, t, &mut g),
+                            _ => tile_portable(&soa, k, exp, int_alpha, t, &mut g),
+                        }
+                    };
+                    e.add(te);
+                    (g, e)
+                },
+            )
+            .reduce(
+                || (vec![0.0f64; 3 * soa.n], KahanSum::default()),
+                |(mut a, mut ea), (b, eb)| {
+                    a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
+                    ea.add(eb.value());
+                    (a, ea)
+                },
+            );
+        grad.copy_from_slice(&g_sum);
         // dV/dr / r = −c·w·(α/r² + β/r): the non-exponential kernel left out α.
         let gscale = if exp { -c } else { -c * sc.alpha };
         for g in grad.iter_mut() {
             *g *= gscale;
         }
-        let e = 0.5 * c * energy.into_iter().sum::<KahanSum>().value();
+        let e = c * e_sum.value();
         if e.is_finite() && grad.iter().all(|g| g.is_finite()) {
             return Ok(e);
         }

@@ -64,3 +64,26 @@ impl Backend for Reference {
         1e-14
     }
 }
+
+/// Σ_{i<j} V(r_ij) in f64 (compensated) and the smallest distance: the check every
+/// optimizer result gets, whichever backend produced it.
+pub fn energy_and_min_distance(pot: &Potential, pts: &[DVec3]) -> (f64, f64) {
+    let rows: Vec<(f64, f64)> = (0..pts.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut e = KahanSum::default();
+            let mut dmin = f64::INFINITY;
+            for &xj in &pts[i + 1..] {
+                let r = pts[i].distance(xj);
+                dmin = dmin.min(r);
+                e.add(pot.value(r));
+            }
+            (e.value(), dmin)
+        })
+        .collect();
+    let dmin = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+    (
+        rows.into_iter().map(|r| r.0).sum::<KahanSum>().value(),
+        dmin,
+    )
+}

@@ -10,6 +10,7 @@ pub trait Lanes: Copy {
     const N: usize;
     unsafe fn splat(x: f32) -> Self;
     unsafe fn load(p: *const f32) -> Self;
+    unsafe fn store(self, p: *mut f32);
     unsafe fn add(a: Self, b: Self) -> Self;
     unsafe fn sub(a: Self, b: Self) -> Self;
     unsafe fn mul(a: Self, b: Self) -> Self;
@@ -109,6 +110,10 @@ impl Lanes for Portable {
     #[inline(always)]
     unsafe fn load(p: *const f32) -> Self {
         Portable(std::ptr::read_unaligned(p as *const [f32; 8]))
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f32) {
+        std::ptr::write_unaligned(p as *mut [f32; 8], self.0)
     }
     #[inline(always)]
     unsafe fn add(a: Self, b: Self) -> Self {
@@ -214,6 +219,10 @@ mod x86 {
             Avx512(_mm512_loadu_ps(p))
         }
         #[inline(always)]
+        unsafe fn store(self, p: *mut f32) {
+            _mm512_storeu_ps(p, self.0)
+        }
+        #[inline(always)]
         unsafe fn add(a: Self, b: Self) -> Self {
             Avx512(_mm512_add_ps(a.0, b.0))
         }
@@ -287,6 +296,10 @@ mod x86 {
         #[inline(always)]
         unsafe fn load(p: *const f32) -> Self {
             Avx2(_mm256_loadu_ps(p))
+        }
+        #[inline(always)]
+        unsafe fn store(self, p: *mut f32) {
+            _mm256_storeu_ps(p, self.0)
         }
         #[inline(always)]
         unsafe fn add(a: Self, b: Self) -> Self {

@@ -2,6 +2,7 @@
 //! what, where and how to fix it), 2 a usage error caught by the argument parser.
 
 mod generate;
+mod optimize;
 
 use clap::{Parser, Subcommand};
 
@@ -12,6 +13,8 @@ polar subdivision, random), optimize them by gradient descent under pair potenti
 CPU or a GPU, and measure how uniform they are (Del Bono, Nicoletti & Ricci-Tersenghi).";
 
 const EXAMPLES: &str = "Examples:
+  unisphere run lp --m 10 --n 10 -p v3 -a 7 -o best.npy   the paper's best: LP + GD with V3, α = 7
+  unisphere optimize -i start.csv -o out.csv -p coulomb    Thomson problem from a file
   unisphere generate lp --m 3 --n 2 -o lp32.csv     192 lattice points
   unisphere generate --list 1000                    which exact sizes are near N = 1000
   unisphere generate healpix --nside 8 -o hp.npy    768 HEALPix centres, numpy-readable";
@@ -27,10 +30,16 @@ pub struct Cli {
 pub enum Command {
     /// Make a point set with one of the paper's generators.
     Generate(generate::GenerateArgs),
+    /// Minimize a pair-potential energy, starting from a point file.
+    Optimize(optimize::OptimizeArgs),
+    /// Generate, optimize and summarize in one go: `run lp --m 10 --n 10 -p v3 -a 7`.
+    Run(optimize::RunArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
+        Command::Optimize(a) => optimize::run_optimize(a),
+        Command::Run(a) => optimize::run_run(a),
     }
 }

@@ -18,7 +18,7 @@ const ARMIJO: f64 = 1e-4;
 /// Approximate Wolfe: φ'(t) ≤ (2δ − 1)·φ'(0) with δ = 0.1.
 const APPROX_WOLFE: f64 = -0.8;
 const MAX_BACKTRACKS: usize = 30;
-const STALL_STEPS: usize = 30;
+const STALL_STEPS: usize = 10;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
