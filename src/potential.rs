@@ -85,7 +85,7 @@ impl Potential {
     ) -> Result<Potential, String> {
         let alpha = match (kind, alpha) {
             (Kind::Coulomb, None) => 1.0,
-            (Kind::Coulomb, Some(a)) if a == 1.0 => 1.0,
+            (Kind::Coulomb, Some(1.0)) => 1.0,
             (Kind::Coulomb, Some(a)) => {
                 return Err(format!(
                     "coulomb has α = 1; for α = {a} use --potential v1 --alpha {a}"

@@ -2,7 +2,7 @@
 //! that one generic kernel compiles to each. The kernel is chosen at run time
 //! (`is_x86_feature_detected!`), never by the build machine's flags.
 
-#![allow(clippy::missing_safety_doc)]
+#![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
 
 /// f32 lanes. Every method is `unsafe` because the x86 ones need their CPU feature: call
 /// them only inside a function compiled with `#[target_feature]` for that feature.

@@ -1,6 +1,7 @@
 //! Subcommands. Exit codes: 0 success, 1 an error in the input or the run (the message says
 //! what, where and how to fix it), 2 a usage error caught by the argument parser.
 
+mod bench;
 mod generate;
 mod optimize;
 
@@ -34,6 +35,8 @@ pub enum Command {
     Optimize(optimize::OptimizeArgs),
     /// Generate, optimize and summarize in one go: `run lp --m 10 --n 10 -p v3 -a 7`.
     Run(optimize::RunArgs),
+    /// Time one energy+gradient evaluation and a GD step on every backend, side by side.
+    Bench(bench::BenchArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -41,5 +44,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(a) => generate::run(a),
         Command::Optimize(a) => optimize::run_optimize(a),
         Command::Run(a) => optimize::run_run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }

@@ -16,10 +16,10 @@ pub struct OptimizeOptions {
     #[arg(long, short = 'p', value_enum, global = true, default_value_t = Kind::V3)]
     pub potential: Kind,
     /// Exponent α (> 0). Required except for coulomb.
-    #[arg(long, short = 'a', global = true)]
+    #[arg(long, short = 'a', global = true, allow_negative_numbers = true)]
     pub alpha: Option<f64>,
     /// Length scale r0 of v2–v4 [default: √(16η/N), η = π/√12].
-    #[arg(long, global = true)]
+    #[arg(long, global = true, allow_negative_numbers = true)]
     pub r0: Option<f64>,
     /// Where energies and gradients are computed: cpu (fast f32 SIMD, all cores), cpu-f64
     /// (the reference), gpu (WGSL through wgpu), auto (a hardware GPU if present, else cpu).

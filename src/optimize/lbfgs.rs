@@ -68,7 +68,7 @@ pub(super) fn run(start: &PointSet, mut run: Run, opts: &Options) -> anyhow::Res
         (vec![0.0; dim], vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
     let mut history: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new(); // (s, Δg, 1/(s·Δg))
     let mut d = vec![0.0; dim];
-    let mut alpha = vec![0.0; HISTORY];
+    let mut alpha = [0.0; HISTORY];
     let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad));
     run.record(0, energy, grad, 0.0);
     let reason = loop {

@@ -1,0 +1,154 @@
+//! `bench`: pair interactions per second and time per step, every backend side by side.
+
+use clap::Args;
+use std::time::Instant;
+use unisphere::backend::{self, BackendKind};
+use unisphere::generate;
+use unisphere::optimize::{self, Method, Options};
+use unisphere::potential::{Kind, Potential};
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Point counts to time (comma-separated).
+    #[arg(long, value_delimiter = ',', default_values_t = [1024usize, 4096, 16384, 65536])]
+    pub n: Vec<usize>,
+    /// Backends to compare (comma-separated; gpu needs a Vulkan, Metal or DX12 adapter).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [BackendKind::CpuF64, BackendKind::Cpu, BackendKind::Gpu])]
+    pub backends: Vec<BackendKind>,
+    #[arg(long, short = 'p', value_enum, default_value_t = Kind::V3)]
+    pub potential: Kind,
+    #[arg(long, short = 'a', default_value_t = 7.0)]
+    pub alpha: f64,
+    /// Skip a (backend, N) whose first evaluation takes longer than this many seconds.
+    #[arg(long, default_value_t = 20.0)]
+    pub max_seconds: f64,
+    /// Also time a whole minimization from LP(20,0), N = 4002, per backend.
+    #[arg(long)]
+    pub minimum: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(serde::Serialize)]
+struct Row {
+    backend: String,
+    device: String,
+    n: usize,
+    potential: Kind,
+    alpha: f64,
+    /// Distinct pairs N(N−1)/2 of the energy sum per second of one energy+gradient evaluation.
+    pairs_per_second: f64,
+    seconds_per_eval: f64,
+    /// One projected-GD step (evaluation, projection, move, renormalization).
+    seconds_per_gd_step: f64,
+}
+
+#[derive(serde::Serialize)]
+struct Minimum {
+    backend: String,
+    n: usize,
+    energy: f64,
+    steps: usize,
+    evaluations: usize,
+    seconds: f64,
+}
+
+pub fn run(a: BenchArgs) -> anyhow::Result<()> {
+    let mut rows = Vec::new();
+    let mut minima = Vec::new();
+    for &kind in &a.backends {
+        for &n in &a.n {
+            let set = generate::random(n, 42).map_err(anyhow::Error::msg)?;
+            let pot =
+                Potential::new(a.potential, Some(a.alpha), None, n).map_err(anyhow::Error::msg)?;
+            let mut b = match backend::make(kind, pot) {
+                Ok(b) => b,
+                Err(e) => {
+                    eprintln!("bench: skipping {kind:?}: {e:#}");
+                    break;
+                }
+            };
+            let x = set.to_flat();
+            let mut g = vec![0.0; x.len()];
+            let t = Instant::now();
+            b.energy_grad(&x, &mut g)?; // warm-up: pipelines, buffers, caches
+            let first = t.elapsed().as_secs_f64();
+            if first > a.max_seconds {
+                eprintln!(
+                    "bench: {} N={n}: one evaluation took {first:.1} s; skipping larger N",
+                    b.name()
+                );
+                break;
+            }
+            let reps = ((1.0 / first.max(1e-6)) as usize).clamp(2, 50);
+            let t = Instant::now();
+            for _ in 0..reps {
+                b.energy_grad(&x, &mut g)?;
+            }
+            let per_eval = t.elapsed().as_secs_f64() / reps as f64;
+            let steps = reps.min(10);
+            let opts = Options {
+                method: Method::Gd,
+                max_steps: steps,
+                gtol: 0.0,
+                progress: false,
+            };
+            let out = optimize::optimize(&set, b.as_mut(), &opts)?;
+            rows.push(Row {
+                backend: format!("{kind:?}")
+                    .to_lowercase()
+                    .replace("cpuf64", "cpu-f64"),
+                device: b.name(),
+                n,
+                potential: a.potential,
+                alpha: a.alpha,
+                pairs_per_second: (n as f64) * (n as f64 - 1.0) / 2.0 / per_eval,
+                seconds_per_eval: per_eval,
+                seconds_per_gd_step: out.seconds / out.evaluations.max(1) as f64,
+            });
+        }
+        if a.minimum {
+            let set = generate::lp(20, 0).map_err(anyhow::Error::msg)?;
+            let pot = Potential::new(a.potential, Some(a.alpha), None, set.len())
+                .map_err(anyhow::Error::msg)?;
+            if let Ok(mut b) = backend::make(kind, pot) {
+                let out = optimize::optimize(&set, b.as_mut(), &Options::default())?;
+                let (energy, _) =
+                    backend::reference::energy_and_min_distance(&pot, &out.points.points);
+                minima.push(Minimum {
+                    backend: b.name(),
+                    n: set.len(),
+                    energy,
+                    steps: out.steps,
+                    evaluations: out.evaluations,
+                    seconds: out.seconds,
+                });
+            }
+        }
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({"results": rows, "minimum": minima}))?
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<26} {:>8} {:>14} {:>12} {:>14}",
+        "backend", "N", "pairs/s", "s/eval", "s/GD step"
+    );
+    for r in &rows {
+        println!(
+            "{:<26} {:>8} {:>14.3e} {:>12.4e} {:>14.4e}",
+            r.device, r.n, r.pairs_per_second, r.seconds_per_eval, r.seconds_per_gd_step
+        );
+    }
+    println!("pairs/s counts the N(N−1)/2 distinct pairs of one energy + gradient evaluation; {} α = {}.", a.potential, a.alpha);
+    for m in &minima {
+        println!(
+            "time to minimum, LP(20,0) N = {}: {} {:.3} s, {} steps, {} evaluations, E = {:.12e}",
+            m.n, m.backend, m.seconds, m.steps, m.evaluations, m.energy
+        );
+    }
+    Ok(())
+}
