@@ -16,6 +16,17 @@ pub trait Backend {
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64>;
     /// Relative rounding level of the energies and gradients this backend returns.
     fn precision(&self) -> f64;
+    /// Whether [`Backend::gd_engine`] runs GD with the points kept on the device.
+    fn has_gd_engine(&self) -> bool {
+        false
+    }
+    /// A gradient-descent engine that keeps the points on the device (GPU backends).
+    fn gd_engine(
+        &mut self,
+        _start: &[f64],
+    ) -> anyhow::Result<Box<dyn crate::optimize::gd::GdEngine + '_>> {
+        anyhow::bail!("{} has no device GD engine", self.name())
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]

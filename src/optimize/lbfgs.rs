@@ -70,7 +70,7 @@ pub(super) fn run(start: &PointSet, mut run: Run, opts: &Options) -> anyhow::Res
     let mut d = vec![0.0; dim];
     let mut alpha = [0.0; HISTORY];
     let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad));
-    run.record(0, energy, grad, 0.0);
+    run.tracker.record(0, energy, grad, 0.0);
     let reason = loop {
         if grad <= opts.gtol {
             break StopReason::Converged;
@@ -152,7 +152,7 @@ pub(super) fn run(start: &PointSet, mut run: Run, opts: &Options) -> anyhow::Res
         energy = e_new;
         grad = rel_new;
         steps += 1;
-        run.record(steps, energy, grad, t);
+        run.tracker.record(steps, energy, grad, t);
         // Stalled at the backend's precision: neither the energy (beyond its rounding level)
         // nor the best gradient (by 10 %) improved for STALL_STEPS steps.
         if energy < best.0 - 1e-3 * run.backend.precision() * energy.abs() || grad < 0.9 * best.1 {
@@ -165,5 +165,5 @@ pub(super) fn run(start: &PointSet, mut run: Run, opts: &Options) -> anyhow::Res
             }
         }
     };
-    Ok(run.finish(x, energy, grad, steps, reason))
+    Ok(run.tracker.finish(x, energy, grad, steps, reason))
 }

@@ -7,7 +7,7 @@
 //! "pressure" that pushes every point outward at equilibrium), falls below `gtol`; after
 //! `max_steps`; or when the energy stops decreasing within the backend's precision.
 
-mod gd;
+pub mod gd;
 mod lbfgs;
 
 use crate::backend::Backend;
@@ -125,9 +125,35 @@ pub fn normalize(x: &mut [f64]) {
     }
 }
 
-/// Evaluation counting, tracing and the progress bar, shared by both methods.
+/// A backend and the bookkeeping of one optimization.
 pub(crate) struct Run<'a> {
     pub backend: &'a mut dyn Backend,
+    pub tracker: Tracker,
+}
+
+impl Run<'_> {
+    pub fn eval(&mut self, x: &[f64], g: &mut [f64]) -> anyhow::Result<f64> {
+        self.tracker.evaluations += 1;
+        checked_eval(self.backend, x, g)
+    }
+}
+
+/// One evaluation, with a clear error when the energy is not finite.
+pub(crate) fn checked_eval(
+    backend: &mut dyn Backend,
+    x: &[f64],
+    g: &mut [f64],
+) -> anyhow::Result<f64> {
+    let e = backend.energy_grad(x, g)?;
+    anyhow::ensure!(
+        e.is_finite(),
+        "the energy is not finite ({e}): two points coincide or the potential overflows"
+    );
+    Ok(e)
+}
+
+/// Evaluation counting, tracing and the progress bar, shared by both methods.
+pub(crate) struct Tracker {
     pub evaluations: usize,
     pub trace: Vec<TraceRow>,
     start: Instant,
@@ -136,10 +162,9 @@ pub(crate) struct Run<'a> {
     max_steps: usize,
 }
 
-impl<'a> Run<'a> {
-    fn new(backend: &'a mut dyn Backend, opts: &Options) -> Run<'a> {
-        Run {
-            backend,
+impl Tracker {
+    fn new(opts: &Options) -> Tracker {
+        Tracker {
             evaluations: 0,
             trace: Vec::new(),
             start: Instant::now(),
@@ -147,16 +172,6 @@ impl<'a> Run<'a> {
             progress: opts.progress,
             max_steps: opts.max_steps,
         }
-    }
-
-    pub fn eval(&mut self, x: &[f64], g: &mut [f64]) -> anyhow::Result<f64> {
-        self.evaluations += 1;
-        let e = self.backend.energy_grad(x, g)?;
-        anyhow::ensure!(
-            e.is_finite(),
-            "the energy is not finite ({e}): two points coincide or the potential overflows"
-        );
-        Ok(e)
     }
 
     pub fn record(&mut self, step: usize, energy: f64, grad: f64, step_size: f64) {
@@ -228,7 +243,10 @@ pub fn optimize(
         opts.gtol >= 0.0 && opts.gtol.is_finite(),
         "--gtol must be a finite number ≥ 0"
     );
-    let run = Run::new(backend, opts);
+    let run = Run {
+        backend,
+        tracker: Tracker::new(opts),
+    };
     match opts.method {
         Method::Gd => gd::run(start, run, opts),
         Method::Lbfgs => lbfgs::run(start, run, opts),

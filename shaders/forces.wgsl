@@ -1,0 +1,59 @@
+// All-pairs forces, one invocation per point i, j-points staged through workgroup memory in
+// tiles of WG. Coordinates are double-f32 (hi + lo) so differences of nearby points keep
+// f64-like accuracy. Writes grad[i] = (Σ_j s·(x_i − x_j), Σ_j w): multiply the xyz by −scale
+// for ∇E and the w by scale/2 for the row's share of E. Tile partial sums are added into
+// compensated (Kahan) row sums. Needs potential.wgsl in front of it.
+
+@group(0) @binding(0) var<uniform> pot: PotParams;
+@group(0) @binding(1) var<uniform> n_points: vec4<u32>;
+@group(0) @binding(2) var<storage, read> pos_hi: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> pos_lo: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> grad: array<vec4<f32>>;
+
+override WG: u32 = 64u;
+const TILE_MAX: u32 = 256u;
+var<workgroup> tile_hi: array<vec4<f32>, TILE_MAX>;
+var<workgroup> tile_lo: array<vec4<f32>, TILE_MAX>;
+
+@compute @workgroup_size(WG)
+fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let n = n_points.x;
+    let i = gid.x;
+    let ic = min(i, n - 1u);
+    let xi_h = pos_hi[ic].xyz;
+    let xi_l = pos_lo[ic].xyz;
+    var e = 0.0;
+    var ec = 0.0;
+    var g = vec3<f32>(0.0);
+    var gc = vec3<f32>(0.0);
+    for (var t = 0u; t < n; t = t + WG) {
+        let j = min(t + lid.x, n - 1u);
+        tile_hi[lid.x] = pos_hi[j];
+        tile_lo[lid.x] = pos_lo[j];
+        workgroupBarrier();
+        let count = min(WG, n - t);
+        var pe = 0.0;
+        var pg = vec3<f32>(0.0);
+        for (var k = 0u; k < count; k = k + 1u) {
+            if t + k == i { continue; }
+            let d = (xi_h - tile_hi[k].xyz) + (xi_l - tile_lo[k].xyz);
+            let r2 = dot(d, d);
+            let ws = pair_terms(r2, inverseSqrt(r2), pot);
+            pe = pe + ws.x;
+            pg = pg + ws.y * d;
+        }
+        // Kahan: add the tile's partial sums into the row sums.
+        let ye = pe - ec;
+        let te = e + ye;
+        ec = (te - e) - ye;
+        e = te;
+        let yg = pg - gc;
+        let tg = g + yg;
+        gc = (tg - g) - yg;
+        g = tg;
+        workgroupBarrier();
+    }
+    if i < n {
+        grad[i] = vec4<f32>(g, e);
+    }
+}
