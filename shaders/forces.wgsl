@@ -1,14 +1,18 @@
 // All-pairs forces, one invocation per point i, j-points staged through workgroup memory in
 // tiles of WG. Coordinates are double-f32 (hi + lo) so differences of nearby points keep
-// f64-like accuracy. Writes grad[i] = (Σ_j s·(x_i − x_j), Σ_j w): multiply the xyz by −scale
-// for ∇E and the w by scale/2 for the row's share of E. Tile partial sums are added into
-// compensated (Kahan) row sums. Needs potential.wgsl in front of it.
+// f64-like accuracy. grad[i] = (Σ_j s·(x_i − x_j), Σ_j w): multiply the xyz by −scale for
+// ∇E and the w by scale/2 for the row's share of E. Tile partial sums are added into
+// compensated (Kahan) row sums. One dispatch covers the j in [chunk.x, chunk.y) and, when
+// chunk.z = 1, adds to grad instead of overwriting it: the host splits j into chunks so no
+// invocation loops more than 65 535 times (lavapipe's cap) and no dispatch runs for long.
+// Needs potential.wgsl in front of it.
 
 @group(0) @binding(0) var<uniform> pot: PotParams;
 @group(0) @binding(1) var<uniform> n_points: vec4<u32>;
 @group(0) @binding(2) var<storage, read> pos_hi: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> pos_lo: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> grad: array<vec4<f32>>;
+@group(0) @binding(5) var<uniform> chunk: vec4<u32>;
 
 override WG: u32 = 64u;
 const TILE_MAX: u32 = 256u;
@@ -26,12 +30,12 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     var ec = 0.0;
     var g = vec3<f32>(0.0);
     var gc = vec3<f32>(0.0);
-    for (var t = 0u; t < n; t = t + WG) {
+    for (var t = chunk.x; t < chunk.y; t = t + WG) {
         let j = min(t + lid.x, n - 1u);
         tile_hi[lid.x] = pos_hi[j];
         tile_lo[lid.x] = pos_lo[j];
         workgroupBarrier();
-        let count = min(WG, n - t);
+        let count = min(WG, chunk.y - t);
         var pe = 0.0;
         var pg = vec3<f32>(0.0);
         for (var k = 0u; k < count; k = k + 1u) {
@@ -54,6 +58,10 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
         workgroupBarrier();
     }
     if i < n {
-        grad[i] = vec4<f32>(g, e);
+        var out = vec4<f32>(g, e);
+        if chunk.z == 1u {
+            out = out + grad[i];
+        }
+        grad[i] = out;
     }
 }

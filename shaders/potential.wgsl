@@ -1,9 +1,10 @@
 // The pair potential of src/potential.rs in the scaled form that the f32 kernels use:
-//   V = scale · w,  w = (r0/r)^α · e^(−βr),  dV/dr / r = −scale · s,  s = w · (α/r² + β/r).
-// `scale` is applied by the host in f64. A test holds this file equal to the Rust definition.
+//   V = scale · w,  w = (unit/r)^α · e^(−βr),  dV/dr / r = −scale · s,  s = w · (α/r² + β/r),
+// with `unit` the power of two nearest r0 (multiplying by it is exact). `scale` is applied by
+// the host in f64. A test holds this file equal to the Rust definition.
 
 struct PotParams {
-    r0: f32,
+    unit: f32,
     alpha: f32,
     beta: f32,
     // −β·log2(e): e^(−βr) = 2^(r·beta_log2e)
@@ -15,29 +16,33 @@ struct PotParams {
     _pad1: u32,
 }
 
+// q^n for n ≤ 63 by square-and-multiply, without a loop: lavapipe's shader compiler caps
+// the iterations of each loop statement per invocation (65 535, counted over every entry),
+// and a loop here would spend that budget inside the all-pairs loop.
 fn pow_int(q: f32, n: u32) -> f32 {
-    var p = 1.0;
+    var p = select(1.0, q, (n & 1u) != 0u);
     var b = q;
-    var e = n;
-    loop {
-        if e == 0u { break; }
-        if (e & 1u) == 1u { p = p * b; }
-        b = b * b;
-        e = e >> 1u;
-    }
+    if n >= 2u { b = b * b; if (n & 2u) != 0u { p = p * b; } }
+    if n >= 4u { b = b * b; if (n & 4u) != 0u { p = p * b; } }
+    if n >= 8u { b = b * b; if (n & 8u) != 0u { p = p * b; } }
+    if n >= 16u { b = b * b; if (n & 16u) != 0u { p = p * b; } }
+    if n >= 32u { b = b * b; if (n & 32u) != 0u { p = p * b; } }
     return p;
 }
 
-// (w, s) for a pair at squared distance r2, with y = 1/r.
+// (w, s) for a pair at squared distance r2, with y = 1/r. Integer α powers the correctly
+// rounded (unit/r)² = unit²/r2, so rounding is amplified by α/2, not α.
 fn pair_terms(r2: f32, y: f32, p: PotParams) -> vec2<f32> {
-    let q = p.r0 * y;
+    let y2 = 1.0 / r2;
     var w: f32;
     if p.int_alpha > 0u {
-        w = pow_int(q, p.int_alpha);
+        w = pow_int(p.unit * p.unit * y2, p.int_alpha >> 1u);
+        if (p.int_alpha & 1u) == 1u {
+            w = w * (p.unit * y);
+        }
     } else {
-        w = exp2(p.alpha * log2(q));
+        w = exp2(p.alpha * log2(p.unit * y));
     }
-    let y2 = y * y;
     if p.use_exp == 1u {
         let r = r2 * y;
         w = w * exp2(r * p.beta_log2e);

@@ -62,12 +62,14 @@ pub struct Potential {
     pub r0: f64,
 }
 
-/// V = scale · (r0/r)^α · e^(−β r): the form the f32 kernels use. Values of (r0/r)^α stay
-/// near 1 for any N and α, so f32 never overflows; `scale` = c·r0^(−α) is applied in f64.
+/// V = scale · (unit/r)^α · e^(−β r): the form the f32 kernels use. `unit` is the power of
+/// two nearest r0, so (unit/r)^α stays near 1 for any N and α (f32 keeps its range) and
+/// multiplying by it is exact (no rounding amplified by α); `scale` = c·unit^(−α) is applied
+/// in f64.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Scaled {
     pub scale: f64,
-    pub r0: f64,
+    pub unit: f64,
     pub alpha: f64,
     pub beta: f64,
     /// α as an integer when it is one (≤ 64): kernels then multiply instead of calling pow.
@@ -156,9 +158,10 @@ impl Potential {
 
     pub fn scaled(&self) -> Scaled {
         let (c, beta) = self.c_beta();
+        let unit = self.r0.log2().round().exp2();
         Scaled {
-            scale: c * self.r0.powf(-self.alpha),
-            r0: self.r0,
+            scale: c * unit.powf(-self.alpha),
+            unit,
             alpha: self.alpha,
             beta,
             int_alpha: self.int_alpha(),
@@ -169,7 +172,7 @@ impl Potential {
 impl Scaled {
     /// V and dV/dr/r from the scaled form, in f64 (what the f32 kernels approximate).
     pub fn value_slope_over_r(&self, r: f64) -> (f64, f64) {
-        let w = (self.r0 / r).powf(self.alpha) * (-self.beta * r).exp();
+        let w = (self.unit / r).powf(self.alpha) * (-self.beta * r).exp();
         let v = self.scale * w;
         (v, -v * (self.alpha / (r * r) + self.beta / r))
     }

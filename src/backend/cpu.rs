@@ -72,12 +72,11 @@ impl Soa {
     }
 }
 
-/// Kernel constants in f32. The kernel sums w = (r0/r)^α·e^(−βr) and w·(α/r² + β/r)
-/// (values near 1 for any N, so f32 keeps its range); the factor `scale` of V and the sign
-/// are applied in f64 afterwards.
+/// Kernel constants in f32. The kernel sums w = (unit/r)^α·e^(−βr) and w·(α/r² + β/r)
+/// (see [`Scaled`]); the factor `scale` of V and the sign are applied in f64 afterwards.
 #[derive(Clone, Copy)]
 struct Consts {
-    r0: f32,
+    unit: f32,
     alpha: f32,
     beta: f32,
     /// −β·log2(e), for e^(−βr) = 2^(r·this)
@@ -133,11 +132,11 @@ unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     let r2 = L::fma(dx, dx, L::fma(dy, dy, L::mul(dz, dz)));
     let y = L::rsqrt(r2);
     let y2 = L::mul(y, y);
-    let q = L::mul(L::splat(k.r0), y);
+    let q = L::mul(L::splat(k.unit), y);
     let mut w = if A > 0 {
         pow_int::<L, A>(q, L::mul(q, q))
     } else {
-        // (r0/r)^α = 2^(α·log2 q)
+        // (unit/r)^α = 2^(α·log2 q)
         L::exp2(L::mul(L::splat(k.alpha), L::log2(q)))
     };
     let mut s = if EXP {
@@ -286,7 +285,7 @@ impl Backend for Fast {
         let soa = Soa::new(x);
         let sc = self.scaled;
         let k = Consts {
-            r0: sc.r0 as f32,
+            unit: sc.unit as f32,
             alpha: sc.alpha as f32,
             beta: sc.beta as f32,
             beta_log2e: (-sc.beta * std::f64::consts::LOG2_E) as f32,

@@ -2,6 +2,7 @@
 //! `cpu-f64` is the reference; `cpu` is the fast vectorized path; `gpu` runs WGSL on wgpu.
 
 pub mod cpu;
+pub mod gpu;
 pub mod reference;
 pub mod simd;
 
@@ -45,10 +46,22 @@ pub enum BackendKind {
 
 /// Builds the backend for `kind` and potential `pot`.
 pub fn make(kind: BackendKind, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
+    make_on(kind, pot, None)
+}
+
+/// As [`make`], with the GPU adapter chosen by name (`--adapter`).
+pub fn make_on(
+    kind: BackendKind,
+    pot: Potential,
+    adapter: Option<&str>,
+) -> anyhow::Result<Box<dyn Backend>> {
     Ok(match kind {
+        BackendKind::Auto if adapter.is_some() || gpu::hardware_gpu_present() => {
+            Box::new(gpu::GpuBackend::new(pot, adapter)?)
+        }
         BackendKind::Cpu | BackendKind::Auto => Box::new(cpu::Fast::new(pot)),
         BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),
-        BackendKind::Gpu => anyhow::bail!("the GPU backend is not built yet"),
+        BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, adapter)?),
     })
 }
 

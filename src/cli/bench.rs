@@ -25,6 +25,9 @@ pub struct BenchArgs {
     /// Also time a whole minimization from LP(20,0), N = 4002, per backend.
     #[arg(long)]
     pub minimum: bool,
+    /// GPU adapter (a part of its name) [env: WGPU_ADAPTER_NAME].
+    #[arg(long)]
+    pub adapter: Option<String>,
     #[arg(long)]
     pub json: bool,
 }
@@ -61,7 +64,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let set = generate::random(n, 42).map_err(anyhow::Error::msg)?;
             let pot =
                 Potential::new(a.potential, Some(a.alpha), None, n).map_err(anyhow::Error::msg)?;
-            let mut b = match backend::make(kind, pot) {
+            let mut b = match backend::make_on(kind, pot, a.adapter.as_deref()) {
                 Ok(b) => b,
                 Err(e) => {
                     eprintln!("bench: skipping {kind:?}: {e:#}");
@@ -111,7 +114,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let set = generate::lp(20, 0).map_err(anyhow::Error::msg)?;
             let pot = Potential::new(a.potential, Some(a.alpha), None, set.len())
                 .map_err(anyhow::Error::msg)?;
-            if let Ok(mut b) = backend::make(kind, pot) {
+            if let Ok(mut b) = backend::make_on(kind, pot, a.adapter.as_deref()) {
                 let out = optimize::optimize(&set, b.as_mut(), &Options::default())?;
                 let (energy, _) =
                     backend::reference::energy_and_min_distance(&pot, &out.points.points);

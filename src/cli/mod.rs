@@ -2,6 +2,7 @@
 //! what, where and how to fix it), 2 a usage error caught by the argument parser.
 
 mod bench;
+mod devices;
 mod generate;
 mod optimize;
 
@@ -37,6 +38,8 @@ pub enum Command {
     Run(optimize::RunArgs),
     /// Time one energy+gradient evaluation and a GD step on every backend, side by side.
     Bench(bench::BenchArgs),
+    /// List the GPU adapters (name, backend, type, driver, f64/timestamp support, limits).
+    Devices(devices::DevicesArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -45,5 +48,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Optimize(a) => optimize::run_optimize(a),
         Command::Run(a) => optimize::run_run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Devices(a) => devices::run(a),
     }
 }

@@ -25,6 +25,10 @@ pub struct OptimizeOptions {
     /// (the reference), gpu (WGSL through wgpu), auto (a hardware GPU if present, else cpu).
     #[arg(long, value_enum, global = true, default_value_t = BackendKind::Auto)]
     pub backend: BackendKind,
+    /// GPU adapter to use: a part of its name as `unisphere devices` lists it
+    /// [env: WGPU_ADAPTER_NAME].
+    #[arg(long, global = true)]
+    pub adapter: Option<String>,
     /// lbfgs (default) reaches the minima in far fewer evaluations; gd is the paper's
     /// projected gradient descent.
     #[arg(long, value_enum, global = true, default_value_t = Method::Lbfgs)]
@@ -116,7 +120,7 @@ fn optimize_set(
     let pot =
         Potential::new(o.potential, o.alpha, o.r0, start.len()).map_err(anyhow::Error::msg)?;
     anyhow::ensure!(o.restarts >= 1, "--restarts must be ≥ 1");
-    let mut b = backend::make(o.backend, pot)?;
+    let mut b = backend::make_on(o.backend, pot, o.adapter.as_deref())?;
     let opts = Options {
         method: o.method,
         max_steps: o.max_steps,

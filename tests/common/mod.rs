@@ -51,3 +51,26 @@ pub fn stdout(o: &Output) -> String {
 pub fn tmp(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)
 }
+
+/// STD/mean of the first peak: the 3(N−2) smallest unordered distances (each ordered pair
+/// counted twice gives the same statistics), by brute force.
+pub fn first_peak_std_over_mean(set: &PointSet) -> f64 {
+    let mut d = Vec::new();
+    for i in 0..set.len() {
+        for j in i + 1..set.len() {
+            d.push(set.points[i].distance(set.points[j]));
+        }
+    }
+    d.sort_by(f64::total_cmp);
+    let k = 3 * (set.len() - 2);
+    let peak = &d[..k];
+    let mean = peak.iter().sum::<f64>() / k as f64;
+    let var = peak.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / k as f64;
+    var.sqrt() / mean
+}
+
+pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den).sqrt()
+}

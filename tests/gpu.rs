@@ -1,0 +1,255 @@
+//! The GPU backend on a real Vulkan driver (Mesa lavapipe in CI) against the f64 reference.
+
+mod common;
+
+use common::{first_peak_std_over_mean, rel_err, run, stderr};
+use unisphere::backend::gpu::{self, context::wgsl, GpuBackend};
+use unisphere::backend::{make, reference, Backend, BackendKind};
+use unisphere::generate;
+use unisphere::optimize::{optimize, Method, Options};
+use unisphere::potential::{Kind, Potential};
+
+const KINDS: [Kind; 4] = [Kind::V1, Kind::V2, Kind::V3, Kind::V4];
+
+/// naga parses and validates every module as the device will compile it; no GPU needed.
+#[test]
+fn shaders_are_valid_wgsl() {
+    for (name, src) in wgsl::modules() {
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+    }
+}
+
+/// potential.wgsl and src/potential.rs define the same V and dV/dr.
+#[test]
+fn wgsl_potential_equals_rust_potential() {
+    let rs: Vec<f32> = (1..=200).map(|k| 0.01 * k as f32).collect();
+    for kind in KINDS {
+        for alpha in [1.0, 2.5, 6.0, 7.0, 12.0] {
+            let pot = Potential::new(kind, Some(alpha), None, 1000).unwrap();
+            let got = gpu::probe_potential(&pot, &rs, None).unwrap();
+            let beta = if matches!(kind, Kind::V2 | Kind::V4) {
+                1.0 / pot.r0
+            } else {
+                0.0
+            };
+            for (&r, (v, dv)) in rs.iter().zip(got) {
+                let (v_ref, dv_ref) = pot.value_slope(r as f64);
+                // f32 rounding, amplified by the power (α) and by the exponent's argument (βr).
+                let tol = (2.0 + alpha + beta * r as f64) * 3e-7;
+                assert!(
+                    ((v - v_ref) / v_ref).abs() < tol,
+                    "{kind} α={alpha} r={r}: V {v} vs {v_ref}"
+                );
+                assert!(
+                    ((dv - dv_ref) / dv_ref).abs() < tol,
+                    "{kind} α={alpha} r={r}: V' {dv} vs {dv_ref}"
+                );
+            }
+        }
+    }
+}
+
+fn compare(set: &unisphere::PointSet, gpu: &mut dyn Backend, pot: Potential) -> (f64, f64) {
+    let x = set.to_flat();
+    let (mut g_ref, mut g) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+    let e_ref = reference::Reference::new(pot)
+        .energy_grad(&x, &mut g_ref)
+        .unwrap();
+    let e = gpu.energy_grad(&x, &mut g).unwrap();
+    (rel_err(&g, &g_ref), ((e - e_ref) / e_ref).abs())
+}
+
+/// Gradients to 1e-5 and energies to 1e-6 (relative) against cpu-f64, for every potential,
+/// α ∈ {1, 2.5, 7, 12}, N ∈ {12, 100, 1000, 4099} (not a multiple of the workgroup), seeded
+/// random and LP inputs.
+#[test]
+fn gpu_matches_cpu_f64() {
+    let mut sets: Vec<_> = [12usize, 100, 1000, 4099]
+        .iter()
+        .map(|&n| generate::random(n, n as u64 + 5).unwrap())
+        .collect();
+    sets.push(generate::lp(3, 2).unwrap());
+    sets.push(generate::lp(9, 4).unwrap());
+    for set in &sets {
+        for kind in KINDS {
+            for alpha in [1.0, 2.5, 7.0, 12.0] {
+                let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
+                let mut g = GpuBackend::new(pot, None).unwrap();
+                let (ge, ee) = compare(set, &mut g, pot);
+                assert!(
+                    ge <= 1e-5 && ee <= 1e-6,
+                    "N={} {kind} α={alpha}: grad {ge:.2e} energy {ee:.2e}",
+                    set.len()
+                );
+            }
+        }
+    }
+}
+
+/// At N = 65 536 f32 summation error shows: one evaluation against cpu-f64 rows on 256
+/// sampled points.
+#[test]
+fn gpu_large_n_matches_sampled_reference_rows() {
+    let n = 65_536;
+    let set = generate::random(n, 77).unwrap();
+    let x = set.to_flat();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();
+    let mut g = GpuBackend::new(pot, None).unwrap();
+    let mut grad = vec![0.0; x.len()];
+    g.energy_grad(&x, &mut grad).unwrap();
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in 0..256 {
+        let i = (k * 2654435761usize) % n;
+        let (_, gi) = reference::row(&pot, &set.points, i);
+        let got = glam::DVec3::from_slice(&grad[3 * i..3 * i + 3]);
+        num += (got - gi).length_squared();
+        den += gi.length_squared();
+    }
+    let err = (num / den).sqrt();
+    assert!(err <= 1e-5, "sampled gradient error {err:.2e}");
+}
+
+/// A whole optimization on the GPU (GD on the device, and L-BFGS driven from the host)
+/// reaches cpu-f64's minimum: energy to 1e-6, first-peak STD/mean to 2e-5.
+#[test]
+fn gpu_optimization_reaches_the_reference_minimum() {
+    for (m, n) in [(2, 1), (3, 2)] {
+        let set = generate::lp(m, n).unwrap();
+        for (kind, alpha) in [(Kind::Coulomb, 1.0), (Kind::V3, 7.0)] {
+            let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
+            let opts = Options {
+                max_steps: 20_000,
+                ..Default::default()
+            };
+            let mut r = make(BackendKind::CpuF64, pot).unwrap();
+            let ref_out = optimize(&set, r.as_mut(), &opts).unwrap();
+            let (e_ref, _) = reference::energy_and_min_distance(&pot, &ref_out.points.points);
+            let peak_ref = first_peak_std_over_mean(&ref_out.points);
+            for method in [Method::Gd, Method::Lbfgs] {
+                let mut g = GpuBackend::new(pot, None).unwrap();
+                let out = optimize(
+                    &set,
+                    &mut g,
+                    &Options {
+                        method,
+                        ..opts.clone()
+                    },
+                )
+                .unwrap();
+                let (e, _) = reference::energy_and_min_distance(&pot, &out.points.points);
+                let peak = first_peak_std_over_mean(&out.points);
+                assert!(
+                    ((e - e_ref) / e_ref).abs() < 1e-6,
+                    "LP({m},{n}) {kind} {method:?}: {e} vs {e_ref}"
+                );
+                assert!(
+                    (peak - peak_ref).abs() < 2e-5,
+                    "LP({m},{n}) {kind} {method:?}: STD/mean {peak} vs {peak_ref}"
+                );
+            }
+        }
+    }
+}
+
+/// GD on the device reads back 16 bytes per trial step, and the point set once at the end.
+#[test]
+fn device_gd_does_not_read_points_back_per_step() {
+    let set = generate::lp(5, 5).unwrap();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
+    let mut g = GpuBackend::new(pot, None).unwrap();
+    let out = optimize(
+        &set,
+        &mut g,
+        &Options {
+            method: Method::Gd,
+            max_steps: 30,
+            gtol: 0.0,
+            progress: false,
+        },
+    )
+    .unwrap();
+    let t = g.transfers;
+    let n = set.len() as u64;
+    assert_eq!(t.uploads, 1, "{t:?}");
+    // One reduction per evaluation, then hi and lo of the final points.
+    assert_eq!(t.readbacks, out.evaluations + 2, "{t:?}");
+    assert_eq!(
+        t.readback_bytes,
+        16 * out.evaluations as u64 + 32 * n,
+        "{t:?}"
+    );
+    assert!(out.steps >= 10);
+}
+
+#[test]
+fn too_many_points_fail_before_any_work() {
+    let pot = Potential::new(Kind::V3, Some(7.0), None, 1000).unwrap();
+    let g = GpuBackend::new(pot, None).unwrap();
+    let max = g.info().max_points as usize;
+    assert!(g.check_fits(max).is_ok());
+    let e = g.check_fits(max + 1).unwrap_err().to_string();
+    assert!(
+        e.contains("do not fit") && e.contains("--backend cpu"),
+        "{e}"
+    );
+}
+
+#[test]
+fn gpu_errors_are_clear_and_do_not_hang() {
+    // An adapter that does not exist.
+    let o = run(&[
+        "run",
+        "lp",
+        "--m",
+        "2",
+        "-p",
+        "coulomb",
+        "--backend",
+        "gpu",
+        "--adapter",
+        "no-such-gpu",
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("no GPU adapter named like `no-such-gpu`"),
+        "{}",
+        stderr(&o)
+    );
+    // No Vulkan driver at all: the message names the package to install.
+    let o = common::bin()
+        .args([
+            "run",
+            "lp",
+            "--m",
+            "2",
+            "-p",
+            "coulomb",
+            "--backend",
+            "gpu",
+            "-q",
+        ])
+        .env("VK_ICD_FILENAMES", "/nonexistent.json")
+        .env("VK_DRIVER_FILES", "/nonexistent.json")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("mesa-vulkan-drivers"), "{}", stderr(&o));
+    // `auto` without a hardware GPU falls back to the CPU.
+    let o = run(&["run", "lp", "--m", "2", "-p", "coulomb", "--json", "-q"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let backend = v["backend"].as_str().unwrap();
+    assert!(
+        backend.starts_with("cpu") || !backend.contains("llvmpipe"),
+        "{backend}"
+    );
+    // (The poll timeout, UNISPHERE_GPU_TIMEOUT, cannot be tested deterministically here:
+    // lavapipe sometimes finishes a submission before the first poll.)
+}
