@@ -6,6 +6,7 @@
 
 pub mod backend;
 pub mod generate;
+pub mod measure;
 pub mod optimize;
 pub mod points;
 pub mod potential;

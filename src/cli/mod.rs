@@ -4,6 +4,7 @@
 mod bench;
 mod devices;
 mod generate;
+mod measure;
 mod optimize;
 
 use clap::{Parser, Subcommand};
@@ -17,6 +18,7 @@ CPU or a GPU, and measure how uniform they are (Del Bono, Nicoletti & Ricci-Ters
 const EXAMPLES: &str = "Examples:
   unisphere run lp --m 10 --n 10 -p v3 -a 7 -o best.npy   the paper's best: LP + GD with V3, α = 7
   unisphere optimize -i start.csv -o out.csv -p coulomb    Thomson problem from a file
+  unisphere measure -i best.npy --json                     first peak, R, defects, energies
   unisphere generate lp --m 3 --n 2 -o lp32.csv     192 lattice points
   unisphere generate --list 1000                    which exact sizes are near N = 1000
   unisphere generate healpix --nside 8 -o hp.npy    768 HEALPix centres, numpy-readable";
@@ -34,6 +36,9 @@ pub enum Command {
     Generate(generate::GenerateArgs),
     /// Minimize a pair-potential energy, starting from a point file.
     Optimize(optimize::OptimizeArgs),
+    /// Measure uniformity: first peak of g(r), separation ratio R, Voronoi defects, S(ℓ),
+    /// cap variance, energies, minimum spacing.
+    Measure(measure::MeasureArgs),
     /// Generate, optimize and summarize in one go: `run lp --m 10 --n 10 -p v3 -a 7`.
     Run(optimize::RunArgs),
     /// Time one energy+gradient evaluation and a GD step on every backend, side by side.
@@ -47,6 +52,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(a) => generate::run(a),
         Command::Optimize(a) => optimize::run_optimize(a),
         Command::Run(a) => optimize::run_run(a),
+        Command::Measure(a) => measure::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Devices(a) => devices::run(a),
     }

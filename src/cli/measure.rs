@@ -1,0 +1,176 @@
+//! `measure`: every uniformity measure of the paper, as a table or JSON.
+
+use super::optimize::read_points;
+use clap::Args;
+use std::path::PathBuf;
+use unisphere::measure::{self, distances, Options};
+use unisphere::points::write_atomic;
+use unisphere::potential::{Kind, Potential};
+
+#[derive(Args, Debug)]
+pub struct MeasureArgs {
+    /// Points to measure (.csv, .xyz, .npy, .json).
+    #[arg(short, long, value_name = "FILE")]
+    pub input: PathBuf,
+    /// Print one JSON object (stable keys) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// ν of the separation ratio R (sums over ν distances on each side of r_{n*}).
+    #[arg(long, default_value_t = 100)]
+    pub nu: usize,
+    /// Write the all-pairs histograms of r, u = x_i·x_j and θ as CSV (with the
+    /// random-points densities r/2, 1/2, sin θ/2 for comparison). O(N²) time.
+    #[arg(long, value_name = "FILE")]
+    pub hist: Option<PathBuf>,
+    /// Bins of each histogram.
+    #[arg(long, default_value_t = 200)]
+    pub bins: usize,
+    /// Compute the structure factor S(ℓ) for ℓ ≤ LMAX (O(N·LMAX²)).
+    #[arg(long)]
+    pub lmax: Option<usize>,
+    /// Spherical cap variance σ²(θ), θ = 2°…180°, by Monte Carlo over this many random cap
+    /// centres (the paper used 20000); with --lmax also by the Legendre series from S(ℓ).
+    #[arg(long, num_args = 0..=1, default_missing_value = "20000")]
+    pub caps: Option<usize>,
+    /// Seed of the cap centres.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also the Riesz s-energy Σ r^−s.
+    #[arg(long, value_name = "S")]
+    pub riesz: Option<f64>,
+    /// Also the energy of this potential (with --alpha, --r0).
+    #[arg(long, short = 'p', value_enum)]
+    pub potential: Option<Kind>,
+    #[arg(long, short = 'a', allow_negative_numbers = true)]
+    pub alpha: Option<f64>,
+    #[arg(long, allow_negative_numbers = true)]
+    pub r0: Option<f64>,
+    /// Compute the all-pairs energies (Coulomb, log, …) even above N = 20000 (O(N²)).
+    #[arg(long, conflicts_with = "no_energies")]
+    pub energies: bool,
+    /// Skip the all-pairs energies.
+    #[arg(long)]
+    pub no_energies: bool,
+}
+
+pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
+    let set = read_points(&a.input)?;
+    let potential = match a.potential {
+        Some(k) => Some(Potential::new(k, a.alpha, a.r0, set.len()).map_err(anyhow::Error::msg)?),
+        None => None,
+    };
+    anyhow::ensure!(a.bins >= 1, "--bins must be ≥ 1");
+    if let Some(s) = a.riesz {
+        anyhow::ensure!(
+            s.is_finite() && s > 0.0,
+            "--riesz must be a finite number > 0, got {s}"
+        );
+    }
+    let energies = if a.energies {
+        Some(true)
+    } else if a.no_energies {
+        Some(false)
+    } else {
+        None
+    };
+    let opts = Options {
+        nu: a.nu,
+        lmax: a.lmax,
+        caps: a.caps,
+        seed: a.seed,
+        energies,
+        riesz: a.riesz,
+        potential,
+    };
+    let report = measure::measure(&set, &opts)?;
+    if let Some(path) = &a.hist {
+        let h = distances::histograms(&set.points, a.bins);
+        write_atomic(path, |w| h.write_csv(w))
+            .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let f = &report.first_peak;
+    let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
+    println!("points                 {}", report.n);
+    println!(
+        "first peak             {} ordered pairs (the 6(N−2) smallest)",
+        f.count
+    );
+    println!(
+        "  mean / min / max     {:.12} / {:.12} / {:.12}",
+        f.mean, f.min, f.max
+    );
+    println!("  mean − min           {:.6e}", f.mean_minus_min);
+    println!(
+        "  STD, STD/mean        {:.6e}, {:.6e}",
+        f.std, f.std_over_mean
+    );
+    println!(
+        "separation ν = {:<8} R = {}, alt = {}",
+        report.separation.nu,
+        opt(report.separation.r),
+        opt(report.separation.alt)
+    );
+    let counts: Vec<String> = report
+        .voronoi
+        .counts
+        .iter()
+        .map(|(k, v)| format!("V{k} = {v}"))
+        .collect();
+    println!("Voronoi neighbours     {}", counts.join(", "));
+    println!(
+        "  defects (k ≠ 6)      {}   Σ(6−k)V_k = {}",
+        report.voronoi.defects, report.voronoi.euler_sum
+    );
+    for (k, t) in &report.voronoi.first_peak_types {
+        println!(
+            "  first peak {k:<14} {} pairs, mean {}",
+            t.count,
+            opt(t.mean)
+        );
+    }
+    let e = &report.energy;
+    println!("energy: coulomb        {}", opt(e.coulomb));
+    println!("        log            {}", opt(e.log));
+    println!("        harmonic       {:.12e}", e.harmonic);
+    if let (Some(s), Some(v)) = (e.riesz_s, e.riesz) {
+        println!("        riesz s = {s:<6} {v:.12e}");
+    }
+    if let (Some(name), Some(v)) = (&e.potential_name, e.potential) {
+        println!("        {name:<14} {v:.12e}");
+    }
+    if e.coulomb.is_none() {
+        println!(
+            "        (all-pairs energies skipped above N = {}; add --energies)",
+            measure::AUTO_ENERGY_MAX_N
+        );
+    }
+    println!(
+        "min distance           {:.12}  (Tammes angle {:.8}°)",
+        e.min_distance, e.min_angle_deg
+    );
+    if let Some(sf) = &report.structure_factor {
+        let show: Vec<String> =
+            sf.s.iter()
+                .take(9)
+                .enumerate()
+                .map(|(l, s)| format!("S({l}) = {s:.4}"))
+                .collect();
+        println!(
+            "structure factor       {} … (ℓ ≤ {}; --json for all)",
+            show.join(", "),
+            sf.l.len() - 1
+        );
+    }
+    if let Some(cv) = &report.cap_variance {
+        println!(
+            "cap variance           {} angles, {} centres (--json for the curves)",
+            cv.theta.len(),
+            cv.centres
+        );
+    }
+    Ok(())
+}

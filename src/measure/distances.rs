@@ -1,0 +1,257 @@
+//! Pair distances: the exact k smallest (cell-grid neighbour search, no N² memory), the
+//! first peak of g(r) and the separation ratio R, and all-pairs histograms.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// The `m` smallest unordered pair distances, sorted, with their pairs (i < j). Exact: all
+/// pairs within a radius ρ are collected from a 3D cell grid of side ρ, and ρ grows until
+/// at least `m` pairs fall within it.
+pub fn smallest_pairs(pts: &[DVec3], m: usize) -> Vec<(f64, u32, u32)> {
+    let n = pts.len();
+    let total = n * n.saturating_sub(1) / 2;
+    let m = m.min(total);
+    if m == 0 {
+        return Vec::new();
+    }
+    // Uniform points: #pairs within ρ ≈ N²ρ²/8; aim 30 % above m.
+    let mut rho = ((8.0 * 1.3 * m as f64).sqrt() / n as f64).min(2.0);
+    loop {
+        let mut pairs = pairs_within(pts, rho);
+        if pairs.len() >= m || rho >= 2.0 {
+            pairs.par_sort_unstable_by(|a, b| {
+                a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2))
+            });
+            pairs.truncate(m);
+            return pairs;
+        }
+        rho = (rho * 1.6).min(2.0 + 1e-9);
+    }
+}
+
+/// Every unordered pair closer than `rho` (a chord length).
+pub fn pairs_within(pts: &[DVec3], rho: f64) -> Vec<(f64, u32, u32)> {
+    let cells = (2.0 / rho).ceil().max(1.0) as i64;
+    let cell = |p: DVec3| -> [i64; 3] {
+        [p.x, p.y, p.z].map(|c| (((c + 1.0) / rho).floor() as i64).clamp(0, cells - 1))
+    };
+    let key = |c: [i64; 3]| ((c[0] * (cells + 2) + c[1]) * (cells + 2) + c[2]) as u64;
+    let mut order: Vec<(u64, u32)> = pts
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| (key(cell(p)), i as u32))
+        .collect();
+    order.par_sort_unstable();
+    let mut ranges: HashMap<u64, (usize, usize)> = HashMap::new();
+    let mut s = 0;
+    while s < order.len() {
+        let mut e = s;
+        while e < order.len() && order[e].0 == order[s].0 {
+            e += 1;
+        }
+        ranges.insert(order[s].0, (s, e));
+        s = e;
+    }
+    let r2 = rho * rho;
+    (0..pts.len())
+        .into_par_iter()
+        .flat_map_iter(|i| {
+            let c = cell(pts[i]);
+            let mut out = Vec::new();
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let nc = [c[0] + dx, c[1] + dy, c[2] + dz];
+                        if nc.iter().any(|&v| v < 0 || v >= cells) {
+                            continue;
+                        }
+                        if let Some(&(s, e)) = ranges.get(&key(nc)) {
+                            for &(_, j) in &order[s..e] {
+                                if (j as usize) > i {
+                                    let d2 = pts[i].distance_squared(pts[j as usize]);
+                                    if d2 < r2 {
+                                        out.push((d2.sqrt(), i as u32, j));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            out.into_iter()
+        })
+        .collect()
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FirstPeak {
+    /// n* = 6(N − 2) ordered pairs.
+    pub count: usize,
+    pub mean: f64,
+    pub min: f64,
+    pub max: f64,
+    pub mean_minus_min: f64,
+    /// Population standard deviation (divided by the count).
+    pub std: f64,
+    pub std_over_mean: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Separation {
+    pub nu: usize,
+    /// R = Σ_{i=n*−ν}^{n*−1} (r_{n*} − r_i) / Σ_{i=n*+1}^{n*+ν} (r_i − r_{n*}), 1-based.
+    #[serde(rename = "R")]
+    pub r: Option<f64>,
+    /// (r_{n*+ν} − r_{n*}) / (r_{n*} − r_{n*−ν}); null when the denominator is 0.
+    pub alt: Option<f64>,
+}
+
+/// Ordered distance r_k (1-based): each unordered distance appears twice.
+fn ordered(sorted: &[(f64, u32, u32)], k: usize) -> f64 {
+    sorted[(k - 1) / 2].0
+}
+
+/// First-peak statistics from the sorted smallest unordered distances (at least 3(N−2)).
+pub fn first_peak(sorted: &[(f64, u32, u32)], n: usize) -> FirstPeak {
+    let k = 3 * (n - 2);
+    let peak = &sorted[..k];
+    let (mut sum, mut c) = (0.0f64, 0.0f64);
+    for &(d, _, _) in peak {
+        // Neumaier: the mean must be exact enough for mean − min ≈ 1e-16 on LP sets.
+        let t = sum + d;
+        c += if sum.abs() >= d.abs() {
+            (sum - t) + d
+        } else {
+            (d - t) + sum
+        };
+        sum = t;
+    }
+    let mean = (sum + c) / k as f64;
+    let var = peak
+        .iter()
+        .map(|&(d, _, _)| (d - mean) * (d - mean))
+        .sum::<f64>()
+        / k as f64;
+    let (min, max) = (peak[0].0, peak[k - 1].0);
+    FirstPeak {
+        count: 2 * k,
+        mean,
+        min,
+        max,
+        mean_minus_min: mean - min,
+        std: var.sqrt(),
+        std_over_mean: var.sqrt() / mean,
+    }
+}
+
+/// The separation ratio R and its alternative, from sorted unordered distances covering
+/// ordered indices up to n* + ν.
+pub fn separation(sorted: &[(f64, u32, u32)], n: usize, nu: usize) -> Separation {
+    let ns = 6 * (n - 2);
+    let total = n * (n - 1);
+    if nu == 0 || ns <= nu || ns + nu > total || sorted.len() * 2 < ns + nu {
+        return Separation {
+            nu,
+            r: None,
+            alt: None,
+        };
+    }
+    let rn = ordered(sorted, ns);
+    let num: f64 = (ns - nu..ns).map(|i| rn - ordered(sorted, i)).sum();
+    let den: f64 = (ns + 1..=ns + nu).map(|i| ordered(sorted, i) - rn).sum();
+    let r = if den > 0.0 { Some(num / den) } else { None };
+    let alt_den = rn - ordered(sorted, ns - nu);
+    let alt = if alt_den > 0.0 {
+        Some((ordered(sorted, ns + nu) - rn) / alt_den)
+    } else {
+        None
+    };
+    Separation { nu, r, alt }
+}
+
+/// Unordered distances needed for the first peak and R with smoothing ν.
+pub fn pairs_needed(n: usize, nu: usize) -> usize {
+    (6 * (n - 2) + nu).div_ceil(2) + 1
+}
+
+/// All-pairs histograms of distance r ∈ [0,2], scalar product u ∈ [−1,1] and angle θ ∈ [0,π],
+/// as densities over ordered pairs (g(r) = (1/(N(N−1))) Σ_{i≠j} δ(r − r_ij)).
+#[derive(Clone, Debug)]
+pub struct Histograms {
+    pub bins: usize,
+    pub r: Vec<f64>,
+    pub u: Vec<f64>,
+    pub theta: Vec<f64>,
+}
+
+pub fn histograms(pts: &[DVec3], bins: usize) -> Histograms {
+    let n = pts.len();
+    // θ-bin edges as cosines, descending: θ in bin k ⇔ cos(θ_{k+1}) < u ≤ cos(θ_k).
+    let cos_edges: Vec<f64> = (0..=bins)
+        .map(|k| (std::f64::consts::PI * k as f64 / bins as f64).cos())
+        .collect();
+    let counts = (0..n)
+        .into_par_iter()
+        .fold(
+            || vec![0u64; 3 * bins],
+            |mut h, i| {
+                for j in i + 1..n {
+                    let d2 = pts[i].distance_squared(pts[j]);
+                    let r = d2.sqrt();
+                    let u = 1.0 - 0.5 * d2;
+                    let kr = ((r / 2.0 * bins as f64) as usize).min(bins - 1);
+                    let ku = (((u + 1.0) / 2.0 * bins as f64) as usize).min(bins - 1);
+                    let kt = cos_edges[1..].partition_point(|&c| c >= u).min(bins - 1);
+                    h[kr] += 1;
+                    h[bins + ku] += 1;
+                    h[2 * bins + kt] += 1;
+                }
+                h
+            },
+        )
+        .reduce(
+            || vec![0u64; 3 * bins],
+            |a, b| a.iter().zip(&b).map(|(x, y)| x + y).collect(),
+        );
+    // Each unordered pair stands for two ordered ones; density = count / (pairs · width).
+    let pairs = (n * (n - 1) / 2) as f64;
+    let dens = |c: &[u64], width: f64| {
+        c.iter()
+            .map(|&v| v as f64 / (pairs * width))
+            .collect::<Vec<_>>()
+    };
+    Histograms {
+        bins,
+        r: dens(&counts[..bins], 2.0 / bins as f64),
+        u: dens(&counts[bins..2 * bins], 2.0 / bins as f64),
+        theta: dens(&counts[2 * bins..], std::f64::consts::PI / bins as f64),
+    }
+}
+
+impl Histograms {
+    /// CSV: bin centres and densities of r, u, θ next to the random-points densities
+    /// r/2, 1/2 and sin θ / 2.
+    pub fn write_csv(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        writeln!(
+            w,
+            "r,g,g_random,u,p_u,p_u_random,theta,p_theta,p_theta_random"
+        )?;
+        let b = self.bins as f64;
+        for k in 0..self.bins {
+            let r = 2.0 * (k as f64 + 0.5) / b;
+            let u = -1.0 + 2.0 * (k as f64 + 0.5) / b;
+            let t = std::f64::consts::PI * (k as f64 + 0.5) / b;
+            writeln!(
+                w,
+                "{r},{},{},{u},{},0.5,{t},{},{}",
+                self.r[k],
+                r / 2.0,
+                self.u[k],
+                self.theta[k],
+                t.sin() / 2.0
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,179 @@
+//! The uniformity measures of the paper, exact in f64 on the CPU: the first peak of g(r)
+//! and the separation ratio R, Voronoi neighbours and defects, the structure factor S(ℓ),
+//! the spherical cap variance, energies and minimum spacing.
+
+pub mod distances;
+pub mod energy;
+pub mod structure;
+pub mod voronoi;
+
+use crate::potential::Potential;
+use crate::PointSet;
+use std::collections::BTreeMap;
+
+/// Above this N the all-pairs energies (O(N²)) run only when asked for.
+pub const AUTO_ENERGY_MAX_N: usize = 20_000;
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// ν of the separation ratio R.
+    pub nu: usize,
+    /// ℓmax of S(ℓ) (None: not computed).
+    pub lmax: Option<usize>,
+    /// Monte Carlo cap centres (None: no cap variance).
+    pub caps: Option<usize>,
+    pub seed: u64,
+    /// All-pairs energies: Some(true) always, Some(false) never, None up to AUTO_ENERGY_MAX_N.
+    pub energies: Option<bool>,
+    pub riesz: Option<f64>,
+    pub potential: Option<Potential>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            nu: 100,
+            lmax: None,
+            caps: None,
+            seed: 1,
+            energies: None,
+            riesz: None,
+            potential: None,
+        }
+    }
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TypeStats {
+    pub count: usize,
+    pub mean: Option<f64>,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct VoronoiReport {
+    pub counts: BTreeMap<usize, usize>,
+    /// Number of points with k ≠ 6 neighbours.
+    pub defects: usize,
+    pub defect_indices: Vec<usize>,
+    pub euler_sum: i64,
+    /// First-peak pairs by the kinds of their ends (ordered pairs, like the peak's count).
+    pub first_peak_types: BTreeMap<&'static str, TypeStats>,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StructureFactor {
+    pub l: Vec<usize>,
+    pub s: Vec<f64>,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Report {
+    pub n: usize,
+    pub first_peak: distances::FirstPeak,
+    pub separation: distances::Separation,
+    pub voronoi: VoronoiReport,
+    pub energy: energy::Energies,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub structure_factor: Option<StructureFactor>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cap_variance: Option<structure::CapVariance>,
+}
+
+pub fn measure(set: &PointSet, o: &Options) -> anyhow::Result<Report> {
+    let pts = &set.points;
+    let n = pts.len();
+    anyhow::ensure!(
+        n >= 4,
+        "measures need at least 4 points (the first peak has 6(N−2) pairs), got {n}"
+    );
+    let sorted = distances::smallest_pairs(pts, distances::pairs_needed(n, o.nu));
+    let first_peak = distances::first_peak(&sorted, n);
+    let separation = distances::separation(&sorted, n, o.nu);
+    let vor = voronoi::voronoi(pts)?;
+    let defect = |i: u32| vor.degree[i as usize] != 6;
+    let mut types: BTreeMap<&'static str, (usize, f64)> = [
+        ("normal_normal", (0, 0.0)),
+        ("normal_defect", (0, 0.0)),
+        ("defect_defect", (0, 0.0)),
+    ]
+    .into_iter()
+    .collect();
+    for &(d, i, j) in &sorted[..3 * (n - 2)] {
+        let key = match (defect(i), defect(j)) {
+            (false, false) => "normal_normal",
+            (true, true) => "defect_defect",
+            _ => "normal_defect",
+        };
+        let e = types.get_mut(key).expect("known type");
+        e.0 += 2;
+        e.1 += 2.0 * d;
+    }
+    let first_peak_types = types
+        .into_iter()
+        .map(|(k, (c, s))| {
+            (
+                k,
+                TypeStats {
+                    count: c,
+                    mean: (c > 0).then(|| s / c as f64),
+                },
+            )
+        })
+        .collect();
+    let min_distance = sorted[0].0;
+    let mut energy = energy::Energies {
+        harmonic: energy::harmonic(pts),
+        min_distance,
+        min_angle_deg: (2.0 * (min_distance / 2.0).min(1.0).asin()).to_degrees(),
+        riesz_s: o.riesz,
+        potential_name: o.potential.map(|p| p.to_string()),
+        ..Default::default()
+    };
+    if o.energies.unwrap_or(n <= AUTO_ENERGY_MAX_N) {
+        let (c, l, r, p) = energy::pair_energies(pts, o.riesz, o.potential.as_ref());
+        (energy.coulomb, energy.log, energy.riesz, energy.potential) = (Some(c), Some(l), r, p);
+    }
+    let structure_factor = o.lmax.map(|lmax| {
+        let s = structure::structure_factor(pts, lmax);
+        StructureFactor {
+            l: (0..=lmax).collect(),
+            s,
+        }
+    });
+    let cap_variance = o.caps.map(|centres| {
+        let theta = structure::default_angles();
+        let (mc, err) = structure::cap_variance_mc(pts, &theta, centres, o.seed);
+        let over: Vec<f64> = theta
+            .iter()
+            .zip(&mc)
+            .map(|(t, v)| v / (2.0 * std::f64::consts::PI * (1.0 - t.cos())))
+            .collect();
+        let legendre = structure_factor
+            .as_ref()
+            .map(|sf| structure::cap_variance_legendre(&sf.s, n, &theta));
+        structure::CapVariance {
+            theta,
+            monte_carlo: mc,
+            monte_carlo_error: err,
+            monte_carlo_over_area: over,
+            legendre,
+            centres,
+            seed: o.seed,
+        }
+    });
+    Ok(Report {
+        n,
+        first_peak,
+        separation,
+        voronoi: VoronoiReport {
+            counts: vor.counts,
+            defects: vor.defects.len(),
+            defect_indices: vor.defects,
+            euler_sum: vor.euler_sum,
+            first_peak_types,
+        },
+        energy,
+        structure_factor,
+        cap_variance,
+    })
+}
