@@ -344,9 +344,20 @@ fn histograms_match_brute_force_and_integrate_to_one() {
             }
         }
     }
+    let mut theta = [0usize; 40];
+    for i in 0..set.len() {
+        for j in 0..set.len() {
+            if i != j {
+                let a = set.points[i].dot(set.points[j]).clamp(-1.0, 1.0).acos();
+                theta[((a / std::f64::consts::PI * 40.0) as usize).min(39)] += 1;
+            }
+        }
+    }
     let pairs = (set.len() * (set.len() - 1)) as f64;
     for k in 0..40 {
         assert!((h.r[k] - counts[k] as f64 / pairs / 0.05).abs() < 1e-12);
+        let dt = std::f64::consts::PI / 40.0;
+        assert!((h.theta[k] - theta[k] as f64 / pairs / dt).abs() < 1e-12, "θ bin {k}");
     }
 }
 

@@ -187,10 +187,12 @@ pub struct Histograms {
 
 pub fn histograms(pts: &[DVec3], bins: usize) -> Histograms {
     let n = pts.len();
-    // θ-bin edges as cosines, descending: θ in bin k ⇔ cos(θ_{k+1}) < u ≤ cos(θ_k).
-    let cos_edges: Vec<f64> = (0..=bins)
-        .map(|k| (std::f64::consts::PI * k as f64 / bins as f64).cos())
-        .collect();
+    // θ-bin edges as chords, ascending: θ in bin k ⇔ edge[k] ≤ r < edge[k+1], r = 2 sin(θ/2).
+    // A table over a 16× finer r grid gives the bin at most a step or two early.
+    let edge: Vec<f64> = (0..=bins).map(|k| 2.0 * (std::f64::consts::PI * k as f64 / bins as f64 / 2.0).sin()).collect();
+    let fine = 16 * bins;
+    let lut: Vec<usize> =
+        (0..=fine).map(|f| edge[1..].partition_point(|&e| e <= 2.0 * f as f64 / fine as f64).min(bins - 1)).collect();
     let counts = (0..n)
         .into_par_iter()
         .fold(
@@ -202,7 +204,10 @@ pub fn histograms(pts: &[DVec3], bins: usize) -> Histograms {
                     let u = 1.0 - 0.5 * d2;
                     let kr = ((r / 2.0 * bins as f64) as usize).min(bins - 1);
                     let ku = (((u + 1.0) / 2.0 * bins as f64) as usize).min(bins - 1);
-                    let kt = cos_edges[1..].partition_point(|&c| c >= u).min(bins - 1);
+                    let mut kt = lut[((r / 2.0 * fine as f64) as usize).min(fine)];
+                    while kt + 1 < bins && r >= edge[kt + 1] {
+                        kt += 1;
+                    }
                     h[kr] += 1;
                     h[bins + ku] += 1;
                     h[2 * bins + kt] += 1;

@@ -57,6 +57,11 @@ pub struct AdapterReport {
 }
 
 fn instance() -> wgpu::Instance {
+    // Mesa's Vulkan drivers print an error line when XDG_RUNTIME_DIR is unset (as in CI and
+    // containers); compute needs no display, so point it somewhere harmless first.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
     // WGPU_BACKEND (vulkan, metal, dx12, gl) and friends are honoured through with_env.
     let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
     if std::env::var_os("WGPU_BACKEND").is_none() {
