@@ -1,8 +1,23 @@
 //! unisphere: the most uniform distributions of points on the unit sphere.
 //!
-//! Generators ([`generate`]), a point-set type with file formats ([`points`]), potentials
-//! and optimizers, and the uniformity measures of Del Bono, Nicoletti & Ricci-Tersenghi,
-//! "The most uniform distribution of points on the sphere".
+//! Generators ([`generate`]), a point-set type with file formats ([`points`]), the paper's
+//! potentials ([`potential`]), backends that evaluate energies and gradients on the CPU or a
+//! GPU ([`backend`]), optimizers ([`optimize`]) and the uniformity measures of Del Bono,
+//! Nicoletti & Ricci-Tersenghi, "The most uniform distribution of points on the sphere"
+//! ([`measure`]).
+//!
+//! ```
+//! use unisphere::{backend, generate, measure, optimize, potential::{Kind, Potential}};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let start = generate::lp(4, 4)?; // 482 lattice points
+//! let pot = Potential::new(Kind::V3, Some(7.0), None, start.len())?;
+//! let mut cpu = backend::make(backend::BackendKind::Cpu, pot)?;
+//! let out = optimize::optimize(&start, cpu.as_mut(), &optimize::Options::default())?;
+//! let report = measure::measure(&out.points, &measure::Options::default())?;
+//! assert_eq!(report.voronoi.counts[&5], 12);
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod backend;
 pub mod generate;
