@@ -357,7 +357,10 @@ fn histograms_match_brute_force_and_integrate_to_one() {
     for k in 0..40 {
         assert!((h.r[k] - counts[k] as f64 / pairs / 0.05).abs() < 1e-12);
         let dt = std::f64::consts::PI / 40.0;
-        assert!((h.theta[k] - theta[k] as f64 / pairs / dt).abs() < 1e-12, "θ bin {k}");
+        assert!(
+            (h.theta[k] - theta[k] as f64 / pairs / dt).abs() < 1e-12,
+            "θ bin {k}"
+        );
     }
 }
 

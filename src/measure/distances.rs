@@ -189,10 +189,17 @@ pub fn histograms(pts: &[DVec3], bins: usize) -> Histograms {
     let n = pts.len();
     // θ-bin edges as chords, ascending: θ in bin k ⇔ edge[k] ≤ r < edge[k+1], r = 2 sin(θ/2).
     // A table over a 16× finer r grid gives the bin at most a step or two early.
-    let edge: Vec<f64> = (0..=bins).map(|k| 2.0 * (std::f64::consts::PI * k as f64 / bins as f64 / 2.0).sin()).collect();
+    let edge: Vec<f64> = (0..=bins)
+        .map(|k| 2.0 * (std::f64::consts::PI * k as f64 / bins as f64 / 2.0).sin())
+        .collect();
     let fine = 16 * bins;
-    let lut: Vec<usize> =
-        (0..=fine).map(|f| edge[1..].partition_point(|&e| e <= 2.0 * f as f64 / fine as f64).min(bins - 1)).collect();
+    let lut: Vec<usize> = (0..=fine)
+        .map(|f| {
+            edge[1..]
+                .partition_point(|&e| e <= 2.0 * f as f64 / fine as f64)
+                .min(bins - 1)
+        })
+        .collect();
     let counts = (0..n)
         .into_par_iter()
         .fold(

@@ -58,7 +58,20 @@ pub struct VoronoiReport {
     pub euler_sum: i64,
     /// First-peak pairs by the kinds of their ends (ordered pairs, like the peak's count).
     pub first_peak_types: BTreeMap<&'static str, TypeStats>,
+    /// Histograms of the first peak by kind of pair (the paper's stacked g(r) by type).
+    pub first_peak_hist: TypedHistogram,
 }
+
+/// Ordered-pair counts of the first peak in `FIRST_PEAK_BINS` equal bins over [min, max].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TypedHistogram {
+    pub edges: Vec<f64>,
+    pub normal_normal: Vec<usize>,
+    pub normal_defect: Vec<usize>,
+    pub defect_defect: Vec<usize>,
+}
+
+pub const FIRST_PEAK_BINS: usize = 20;
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct StructureFactor {
@@ -91,26 +104,26 @@ pub fn measure(set: &PointSet, o: &Options) -> anyhow::Result<Report> {
     let separation = distances::separation(&sorted, n, o.nu);
     let vor = voronoi::voronoi(pts)?;
     let defect = |i: u32| vor.degree[i as usize] != 6;
-    let mut types: BTreeMap<&'static str, (usize, f64)> = [
-        ("normal_normal", (0, 0.0)),
-        ("normal_defect", (0, 0.0)),
-        ("defect_defect", (0, 0.0)),
-    ]
-    .into_iter()
-    .collect();
+    let names = ["normal_normal", "normal_defect", "defect_defect"];
+    let (lo, hi) = (first_peak.min, first_peak.max);
+    let width = (hi - lo) / FIRST_PEAK_BINS as f64;
+    let mut hist = [[0usize; FIRST_PEAK_BINS]; 3];
+    let mut sums = [(0usize, 0.0f64); 3];
     for &(d, i, j) in &sorted[..3 * (n - 2)] {
-        let key = match (defect(i), defect(j)) {
-            (false, false) => "normal_normal",
-            (true, true) => "defect_defect",
-            _ => "normal_defect",
+        let kind = defect(i) as usize + defect(j) as usize;
+        let bin = if width > 0.0 {
+            (((d - lo) / width) as usize).min(FIRST_PEAK_BINS - 1)
+        } else {
+            0
         };
-        let e = types.get_mut(key).expect("known type");
-        e.0 += 2;
-        e.1 += 2.0 * d;
+        hist[kind][bin] += 2;
+        sums[kind].0 += 2;
+        sums[kind].1 += 2.0 * d;
     }
-    let first_peak_types = types
-        .into_iter()
-        .map(|(k, (c, s))| {
+    let first_peak_types = names
+        .iter()
+        .zip(sums)
+        .map(|(&k, (c, s))| {
             (
                 k,
                 TypeStats {
@@ -120,6 +133,14 @@ pub fn measure(set: &PointSet, o: &Options) -> anyhow::Result<Report> {
             )
         })
         .collect();
+    let first_peak_hist = TypedHistogram {
+        edges: (0..=FIRST_PEAK_BINS)
+            .map(|k| lo + width * k as f64)
+            .collect(),
+        normal_normal: hist[0].to_vec(),
+        normal_defect: hist[1].to_vec(),
+        defect_defect: hist[2].to_vec(),
+    };
     let min_distance = sorted[0].0;
     let mut energy = energy::Energies {
         harmonic: energy::harmonic(pts),
@@ -171,6 +192,7 @@ pub fn measure(set: &PointSet, o: &Options) -> anyhow::Result<Report> {
             defect_indices: vor.defects,
             euler_sum: vor.euler_sum,
             first_peak_types,
+            first_peak_hist,
         },
         energy,
         structure_factor,
