@@ -42,6 +42,9 @@ struct Row {
     /// Distinct pairs N(N−1)/2 of the energy sum per second of one energy+gradient evaluation.
     pairs_per_second: f64,
     seconds_per_eval: f64,
+    /// "timestamp": GPU timestamps around the forces kernel; "wall": wall clock around a
+    /// whole evaluation after a warm-up (uploads and read-backs included).
+    timer: &'static str,
     /// One projected-GD step (evaluation, projection, move, renormalization).
     seconds_per_gd_step: f64,
 }
@@ -88,7 +91,15 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             for _ in 0..reps {
                 b.energy_grad(&x, &mut g)?;
             }
-            let per_eval = t.elapsed().as_secs_f64() / reps as f64;
+            let mut per_eval = t.elapsed().as_secs_f64() / reps as f64;
+            let mut timer = "wall";
+            if kind == BackendKind::Gpu || b.name().starts_with("gpu") {
+                let mut g = backend::gpu::GpuBackend::new(pot, a.adapter.as_deref())?;
+                g.kernel_seconds(&x)?; // warm-up
+                if let Some(s) = g.kernel_seconds(&x)? {
+                    (per_eval, timer) = (s, "timestamp");
+                }
+            }
             let steps = reps.min(10);
             let opts = Options {
                 method: Method::Gd,
@@ -107,6 +118,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 alpha: a.alpha,
                 pairs_per_second: (n as f64) * (n as f64 - 1.0) / 2.0 / per_eval,
                 seconds_per_eval: per_eval,
+                timer,
                 seconds_per_gd_step: out.seconds / out.evaluations.max(1) as f64,
             });
         }
@@ -137,13 +149,13 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     println!(
-        "{:<26} {:>8} {:>14} {:>12} {:>14}",
-        "backend", "N", "pairs/s", "s/eval", "s/GD step"
+        "{:<40} {:>8} {:>12} {:>12} {:>10} {:>12}",
+        "backend", "N", "pairs/s", "s/eval", "timer", "s/GD step"
     );
     for r in &rows {
         println!(
-            "{:<26} {:>8} {:>14.3e} {:>12.4e} {:>14.4e}",
-            r.device, r.n, r.pairs_per_second, r.seconds_per_eval, r.seconds_per_gd_step
+            "{:<40} {:>8} {:>12.3e} {:>12.4e} {:>10} {:>12.4e}",
+            r.device, r.n, r.pairs_per_second, r.seconds_per_eval, r.timer, r.seconds_per_gd_step
         );
     }
     println!("pairs/s counts the N(N−1)/2 distinct pairs of one energy + gradient evaluation; {} α = {}.", a.potential, a.alpha);

@@ -157,7 +157,8 @@ impl Gpu {
         let info = report(adapter);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("unisphere"),
-            required_features: wgpu::Features::empty(),
+            // Timestamps time the kernels in `unisphere bench` where the adapter has them.
+            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
             required_limits: adapter.limits(),
             ..Default::default()
         }))

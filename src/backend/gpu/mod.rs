@@ -334,6 +334,58 @@ impl GpuBackend {
         enc.finish()
     }
 
+    /// Seconds the forces kernel takes on `x`, from GPU timestamps; None where the adapter
+    /// has no timestamp queries.
+    pub fn kernel_seconds(&mut self, x: &[f64]) -> anyhow::Result<Option<f64>> {
+        if !self
+            .gpu
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+        {
+            return Ok(None);
+        }
+        self.upload(x, 0)?;
+        let d = &self.gpu.device;
+        let set = d.create_query_set(&wgpu::QuerySetDescriptor {
+            label: None,
+            ty: wgpu::QueryType::Timestamp,
+            count: 2,
+        });
+        let resolved = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let b = self.bufs.as_ref().expect("buffers exist");
+        let mut enc = d.create_command_encoder(&Default::default());
+        {
+            let writes = wgpu::ComputePassTimestampWrites {
+                query_set: &set,
+                beginning_of_pass_write_index: Some(0),
+                end_of_pass_write_index: Some(1),
+            };
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: None,
+                timestamp_writes: Some(writes),
+            });
+            pass.set_pipeline(&self.forces);
+            for chunk in &b.forces_bg[0] {
+                pass.set_bind_group(0, chunk, &[]);
+                pass.dispatch_workgroups((b.n as u32).div_ceil(self.wg), 1, 1);
+            }
+        }
+        enc.resolve_query_set(&set, 0..2, &resolved, 0);
+        self.gpu.queue.submit([enc.finish()]);
+        let bytes = self.gpu.read(&resolved, 16)?;
+        let t: &[u64] = bytemuck::cast_slice(&bytes);
+        let ticks = t[1].saturating_sub(t[0]) as f64;
+        Ok(Some(
+            ticks * self.gpu.queue.get_timestamp_period() as f64 * 1e-9,
+        ))
+    }
+
     fn read(
         &mut self,
         which: impl Fn(&Buffers) -> &wgpu::Buffer,
