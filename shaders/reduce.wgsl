@@ -14,7 +14,12 @@ var<workgroup> s_e: array<f32, RW>;
 var<workgroup> s_g: array<f32, RW>;
 var<workgroup> s_t: array<f32, RW>;
 
-fn fold(lid: u32) {
+// Folds each lane's (energy, |grad|, tangential |grad|) over the workgroup: sums, sums, max.
+fn fold(lid: u32, e: f32, gn: f32, tn: f32) -> vec3<f32> {
+    s_e[lid] = e;
+    s_g[lid] = gn;
+    s_t[lid] = tn;
+    workgroupBarrier();
     for (var stride = RW / 2u; stride > 0u; stride = stride / 2u) {
         if lid < stride {
             s_e[lid] = s_e[lid] + s_e[lid + stride];
@@ -23,6 +28,7 @@ fn fold(lid: u32) {
         }
         workgroupBarrier();
     }
+    return vec3<f32>(s_e[0], s_g[0], s_t[0]);
 }
 
 @compute @workgroup_size(256)
@@ -38,13 +44,9 @@ fn reduce_points(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_i
         gn = length(v.xyz);
         tn = length(v.xyz - dot(v.xyz, x) * x);
     }
-    s_e[lid.x] = e;
-    s_g[lid.x] = gn;
-    s_t[lid.x] = tn;
-    workgroupBarrier();
-    fold(lid.x);
+    let total = fold(lid.x, e, gn, tn);
     if lid.x == 0u {
-        partial[wid.x] = vec4<f32>(s_e[0], s_g[0], s_t[0], 0.0);
+        partial[wid.x] = vec4<f32>(total, 0.0);
     }
 }
 
@@ -66,12 +68,8 @@ fn reduce_partials(@builtin(local_invocation_id) lid: vec3<u32>) {
         gn = gn + p.y;
         tn = max(tn, p.z);
     }
-    s_e[lid.x] = e;
-    s_g[lid.x] = gn;
-    s_t[lid.x] = tn;
-    workgroupBarrier();
-    fold(lid.x);
+    let total = fold(lid.x, e, gn, tn);
     if lid.x == 0u {
-        result[0] = vec4<f32>(s_e[0], s_g[0], s_t[0], 0.0);
+        result[0] = vec4<f32>(total, 0.0);
     }
 }
