@@ -157,10 +157,9 @@ unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     }
     *acc_e = L::add(*acc_e, w);
     for (c, dc) in [dx, dy, dz].into_iter().enumerate() {
-        let f = L::mul(s, dc);
-        acc_g[c] = L::add(acc_g[c], f);
+        acc_g[c] = L::fma(s, dc, acc_g[c]);
         let p = gj.add(c * BLOCK);
-        L::sub(L::load(p), f).store(p);
+        L::fnma(s, dc, L::load(p)).store(p);
     }
 }
 

@@ -16,6 +16,8 @@ pub trait Lanes: Copy {
     unsafe fn mul(a: Self, b: Self) -> Self;
     /// a·b + c
     unsafe fn fma(a: Self, b: Self, c: Self) -> Self;
+    /// c − a·b
+    unsafe fn fnma(a: Self, b: Self, c: Self) -> Self;
     /// 1/√a to about 12 bits (refined by the caller).
     unsafe fn rsqrt_approx(a: Self) -> Self;
     /// `v` where `a > t`, else 0 (NaN in `a` gives 0).
@@ -132,6 +134,10 @@ impl Lanes for Portable {
         Self::add(Self::mul(a, b), c)
     }
     #[inline(always)]
+    unsafe fn fnma(a: Self, b: Self, c: Self) -> Self {
+        Self::sub(c, Self::mul(a, b))
+    }
+    #[inline(always)]
     unsafe fn rsqrt_approx(a: Self) -> Self {
         Self::map(a, |x| 1.0 / x.sqrt())
     }
@@ -239,6 +245,10 @@ mod x86 {
             Avx512(_mm512_fmadd_ps(a.0, b.0, c.0))
         }
         #[inline(always)]
+        unsafe fn fnma(a: Self, b: Self, c: Self) -> Self {
+            Avx512(_mm512_fnmadd_ps(a.0, b.0, c.0))
+        }
+        #[inline(always)]
         unsafe fn rsqrt_approx(a: Self) -> Self {
             Avx512(_mm512_rsqrt14_ps(a.0))
         }
@@ -316,6 +326,10 @@ mod x86 {
         #[inline(always)]
         unsafe fn fma(a: Self, b: Self, c: Self) -> Self {
             Avx2(_mm256_fmadd_ps(a.0, b.0, c.0))
+        }
+        #[inline(always)]
+        unsafe fn fnma(a: Self, b: Self, c: Self) -> Self {
+            Avx2(_mm256_fnmadd_ps(a.0, b.0, c.0))
         }
         #[inline(always)]
         unsafe fn rsqrt_approx(a: Self) -> Self {
