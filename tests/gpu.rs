@@ -253,3 +253,44 @@ fn gpu_errors_are_clear_and_do_not_hang() {
     // (The poll timeout, UNISPHERE_GPU_TIMEOUT, cannot be tested deterministically here:
     // lavapipe sometimes finishes a submission before the first poll.)
 }
+
+/// `bench --json`: one row per backend and N with the documented keys, CPU and GPU side by side.
+#[test]
+fn bench_json_has_the_documented_keys() {
+    let o = run(&[
+        "bench",
+        "--backends",
+        "cpu-f64,cpu,gpu",
+        "--n",
+        "300,700",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = v["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    for r in rows {
+        for key in [
+            "backend",
+            "device",
+            "n",
+            "potential",
+            "alpha",
+            "pairs_per_second",
+            "seconds_per_eval",
+        ] {
+            assert!(r.get(key).is_some(), "missing {key} in {r}");
+        }
+        let (n, s) = (
+            r["n"].as_f64().unwrap(),
+            r["seconds_per_eval"].as_f64().unwrap(),
+        );
+        let pps = r["pairs_per_second"].as_f64().unwrap();
+        assert!(s > 0.0 && ((pps - n * (n - 1.0) / 2.0 / s) / pps).abs() < 1e-9);
+    }
+    let backends: Vec<&str> = rows
+        .iter()
+        .map(|r| r["backend"].as_str().unwrap())
+        .collect();
+    assert_eq!(backends, ["cpu-f64", "cpu-f64", "cpu", "cpu", "gpu", "gpu"]);
+}

@@ -1,6 +1,6 @@
 //! `bench`: pair interactions per second and time per step, every backend side by side.
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 use std::time::Instant;
 use unisphere::backend::{self, BackendKind};
 use unisphere::generate;
@@ -63,7 +63,17 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     let mut minima = Vec::new();
     for &kind in &a.backends {
+        // (N, seconds) of the last evaluation: all-pairs time grows as N², so a size whose
+        // predicted evaluation exceeds --max-seconds is skipped before it starts.
+        let mut last: Option<(usize, f64)> = None;
         for &n in &a.n {
+            if let Some((n0, t0)) = last {
+                let predicted = t0 * (n as f64 / n0 as f64).powi(2);
+                if predicted > a.max_seconds {
+                    eprintln!("bench: {kind:?} N={n}: one evaluation would take about {predicted:.0} s (> --max-seconds); skipped");
+                    continue;
+                }
+            }
             let set = generate::random(n, 42).map_err(anyhow::Error::msg)?;
             let pot =
                 Potential::new(a.potential, Some(a.alpha), None, n).map_err(anyhow::Error::msg)?;
@@ -79,6 +89,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let t = Instant::now();
             b.energy_grad(&x, &mut g)?; // warm-up: pipelines, buffers, caches
             let first = t.elapsed().as_secs_f64();
+            last = Some((n, first));
             if first > a.max_seconds {
                 eprintln!(
                     "bench: {} N={n}: one evaluation took {first:.1} s; skipping larger N",
@@ -109,9 +120,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             };
             let out = optimize::optimize(&set, b.as_mut(), &opts)?;
             rows.push(Row {
-                backend: format!("{kind:?}")
-                    .to_lowercase()
-                    .replace("cpuf64", "cpu-f64"),
+                backend: kind
+                    .to_possible_value()
+                    .expect("named")
+                    .get_name()
+                    .to_string(),
                 device: b.name(),
                 n,
                 potential: a.potential,
