@@ -47,6 +47,9 @@ impl fmt::Display for Kind {
     }
 }
 
+/// α when none is given for V1–V4: the paper's best (LP + GD with V3, α = 7).
+pub const DEFAULT_ALPHA: f64 = 7.0;
+
 /// η = π/√12, the packing density of the hexagonal lattice.
 pub const ETA: f64 = 0.906_899_682_117_108_9;
 
@@ -77,8 +80,9 @@ pub struct Scaled {
 }
 
 impl Potential {
-    /// `alpha` must be finite and > 0; `r0` (default √(16η/N)) finite and > 0.
-    /// Coulomb fixes α = 1 and rejects any other `alpha`.
+    /// `alpha` (default 7 for V1–V4, the paper's best; required for Riesz) must be finite
+    /// and > 0; `r0` (default √(16η/N)) finite and > 0. Coulomb fixes α = 1 and rejects any
+    /// other `alpha`.
     pub fn new(
         kind: Kind,
         alpha: Option<f64>,
@@ -94,11 +98,11 @@ impl Potential {
                 ))
             }
             (_, Some(a)) => a,
-            (_, None) => {
-                return Err(format!(
-                    "--potential {kind} needs --alpha (the paper's best: --potential v3 --alpha 7)"
-                ))
+            (Kind::Riesz, None) => {
+                return Err("--potential riesz needs --alpha S (the Riesz exponent s)".into())
             }
+            // The paper's best exponent.
+            (_, None) => DEFAULT_ALPHA,
         };
         if !(alpha.is_finite() && alpha > 0.0) {
             return Err(format!("--alpha must be a finite number > 0, got {alpha}"));

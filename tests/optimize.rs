@@ -235,7 +235,7 @@ fn bad_optimizer_inputs_are_clear_errors() {
             vec!["optimize", "-i", s, "-p", "v3", "-a", "-2"],
             "--alpha must be",
         ),
-        (vec!["optimize", "-i", s, "-p", "v3"], "needs --alpha"),
+        (vec!["optimize", "-i", s, "-p", "riesz"], "needs --alpha"),
         (
             vec!["optimize", "-i", s, "-p", "v2", "-a", "2", "--r0", "0"],
             "--r0 must be",

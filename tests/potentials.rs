@@ -60,9 +60,10 @@ fn bad_parameters_are_clear_errors() {
     assert!(e.contains("--alpha") && e.contains("> 0"), "{e}");
     assert!(Potential::new(Kind::V3, Some(f64::NAN), None, 10).is_err());
     assert!(Potential::new(Kind::V3, Some(-1.0), None, 10).is_err());
-    assert!(Potential::new(Kind::V3, None, None, 10)
+    assert!(Potential::new(Kind::Riesz, None, None, 10)
         .unwrap_err()
         .contains("needs --alpha"));
+    assert_eq!(Potential::new(Kind::V3, None, None, 10).unwrap().alpha, 7.0);
     assert!(Potential::new(Kind::V2, Some(2.0), Some(-0.1), 10)
         .unwrap_err()
         .contains("--r0"));

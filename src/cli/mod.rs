@@ -19,9 +19,10 @@ const EXAMPLES: &str = "Examples:
   unisphere run lp --m 10 --n 10 -p v3 -a 7 -o best.npy   the paper's best: LP + GD with V3, α = 7
   unisphere optimize -i start.csv -o out.csv -p coulomb    Thomson problem from a file
   unisphere measure -i best.npy --json                     first peak, R, defects, energies
-  unisphere generate lp --m 3 --n 2 -o lp32.csv     192 lattice points
-  unisphere generate --list 1000                    which exact sizes are near N = 1000
-  unisphere generate healpix --nside 8 -o hp.npy    768 HEALPix centres, numpy-readable";
+  unisphere generate lp --m 3 --n 2 -o lp32.csv            192 lattice points
+  unisphere generate --list 1000                           which exact sizes are near N = 1000
+  unisphere generate healpix --nside 8 -o hp.npy           768 HEALPix centres, numpy-readable
+  unisphere bench --n 4096,16384                           CPU and GPU pairs/s side by side";
 
 #[derive(Parser, Debug)]
 #[command(name = "unisphere", version, about = ABOUT, after_help = EXAMPLES)]

@@ -15,7 +15,7 @@ pub struct OptimizeOptions {
     /// coulomb = 1/r, riesz = r^−s (s given as --alpha). The paper's best: v3 with α = 7.
     #[arg(long, short = 'p', value_enum, global = true, default_value_t = Kind::V3)]
     pub potential: Kind,
-    /// Exponent α (> 0). Required except for coulomb.
+    /// Exponent α (> 0) [default: 7 for v1–v4, the paper's best; coulomb has 1; riesz needs it].
     #[arg(long, short = 'a', global = true, allow_negative_numbers = true)]
     pub alpha: Option<f64>,
     /// Length scale r0 of v2–v4 [default: √(16η/N), η = π/√12].
