@@ -94,6 +94,7 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     }
     let f = &report.first_peak;
     let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
+    let energy = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.12e}"));
     println!("points                 {}", report.n);
     println!(
         "first peak             {} ordered pairs (the 6(N−2) smallest)",
@@ -133,8 +134,8 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         );
     }
     let e = &report.energy;
-    println!("energy: coulomb        {}", opt(e.coulomb));
-    println!("        log            {}", opt(e.log));
+    println!("energy: coulomb        {}", energy(e.coulomb));
+    println!("        log            {}", energy(e.log));
     println!("        harmonic       {:.12e}", e.harmonic);
     if let (Some(s), Some(v)) = (e.riesz_s, e.riesz) {
         println!("        riesz s = {s:<6} {v:.12e}");
