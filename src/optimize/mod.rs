@@ -26,8 +26,10 @@ pub enum Method {
     Gd,
 }
 
-/// Default `gtol`: f32 backends' gradients resolve about 1e-7, and at 1e-6 the energies of
-/// the Thomson test set already agree with the published minima to 1e-13.
+/// Default `gtol`. At 1e-6 the Thomson test set's energies agree with the published minima
+/// to 1e-13. The f32 backends resolve the relative gradient to about 1e-7 for Coulomb at
+/// small N but only ~2e-5 for V3 α = 7 at N = 4002; where gtol is below their resolution
+/// they stop with `NoProgress`, their energy at the minimum to ~1e-13 all the same.
 pub const DEFAULT_GTOL: f64 = 1e-6;
 
 #[derive(Clone, Debug)]
