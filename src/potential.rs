@@ -140,20 +140,20 @@ impl Potential {
         (self.alpha.fract() == 0.0 && self.alpha <= 64.0).then_some(self.alpha as u32)
     }
 
-    /// V(r) and dV/dr in f64: the reference definition.
-    #[inline]
-    pub fn value_slope(&self, r: f64) -> (f64, f64) {
+    /// The constants of V = c · r^(−α) · e^(−β r), worked out once: what per-pair loops use.
+    pub fn pair(&self) -> Pair {
         let (c, beta) = self.c_beta();
-        let p = match self.int_alpha() {
-            Some(k) => r.recip().powi(k as i32),
-            None => r.powf(-self.alpha),
-        };
-        let v = if beta == 0.0 {
-            c * p
-        } else {
-            c * p * (-beta * r).exp()
-        };
-        (v, -v * (self.alpha / r + beta))
+        Pair {
+            c,
+            beta,
+            alpha: self.alpha,
+            int_alpha: self.int_alpha().map(|k| k as i32),
+        }
+    }
+
+    /// V(r) and dV/dr in f64 (for one-off values; loops take [`Potential::pair`] once).
+    pub fn value_slope(&self, r: f64) -> (f64, f64) {
+        self.pair().value_slope(r)
     }
 
     pub fn value(&self, r: f64) -> f64 {
@@ -170,6 +170,37 @@ impl Potential {
             beta,
             int_alpha: self.int_alpha(),
         }
+    }
+}
+
+/// V = c · r^(−α) · e^(−β r) with its constants precomputed: the reference definition.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pair {
+    c: f64,
+    beta: f64,
+    alpha: f64,
+    int_alpha: Option<i32>,
+}
+
+impl Pair {
+    /// V(r) and dV/dr = −V (α/r + β), in f64.
+    #[inline]
+    pub fn value_slope(&self, r: f64) -> (f64, f64) {
+        let p = match self.int_alpha {
+            Some(k) => r.recip().powi(k),
+            None => r.powf(-self.alpha),
+        };
+        let v = if self.beta == 0.0 {
+            self.c * p
+        } else {
+            self.c * p * (-self.beta * r).exp()
+        };
+        (v, -v * (self.alpha / r + self.beta))
+    }
+
+    #[inline]
+    pub fn value(&self, r: f64) -> f64 {
+        self.value_slope(r).0
     }
 }
 

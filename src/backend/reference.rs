@@ -18,7 +18,7 @@ impl Reference {
 
 /// Row i of the all-pairs sum: Σ_{j≠i} V(r_ij) and Σ_{j≠i} V'(r_ij) (x_i − x_j)/r_ij.
 pub fn row(pot: &Potential, pts: &[DVec3], i: usize) -> (f64, DVec3) {
-    let xi = pts[i];
+    let (pair, xi) = (pot.pair(), pts[i]);
     let mut e = KahanSum::default();
     let (mut gx, mut gy, mut gz) = (
         KahanSum::default(),
@@ -31,7 +31,7 @@ pub fn row(pot: &Potential, pts: &[DVec3], i: usize) -> (f64, DVec3) {
         }
         let d = xi - xj;
         let r = d.length();
-        let (v, dv) = pot.value_slope(r);
+        let (v, dv) = pair.value_slope(r);
         e.add(v);
         let s = dv / r;
         gx.add(s * d.x);
@@ -68,6 +68,7 @@ impl Backend for Reference {
 /// Σ_{i<j} V(r_ij) in f64 (compensated) and the smallest distance: the check every
 /// optimizer result gets, whichever backend produced it.
 pub fn energy_and_min_distance(pot: &Potential, pts: &[DVec3]) -> (f64, f64) {
+    let pair = pot.pair();
     let rows: Vec<(f64, f64)> = (0..pts.len())
         .into_par_iter()
         .map(|i| {
@@ -76,7 +77,7 @@ pub fn energy_and_min_distance(pot: &Potential, pts: &[DVec3]) -> (f64, f64) {
             for &xj in &pts[i + 1..] {
                 let r = pts[i].distance(xj);
                 dmin = dmin.min(r);
-                e.add(pot.value(r));
+                e.add(pair.value(r));
             }
             (e.value(), dmin)
         })

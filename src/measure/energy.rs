@@ -34,6 +34,7 @@ pub fn pair_energies(
     pot: Option<&Potential>,
 ) -> (f64, f64, Option<f64>, Option<f64>) {
     let n = pts.len();
+    let pair = pot.map(Potential::pair);
     let sums = (0..n)
         .into_par_iter()
         .map(|i| {
@@ -45,7 +46,7 @@ pub fn pair_energies(
                 if let Some(s) = riesz {
                     k[2].add(r.powf(-s));
                 }
-                if let Some(p) = pot {
+                if let Some(p) = &pair {
                     k[3].add(p.value(r));
                 }
             }
