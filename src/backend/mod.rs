@@ -17,6 +17,11 @@ pub trait Backend {
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64>;
     /// Relative rounding level of the energies and gradients this backend returns.
     fn precision(&self) -> f64;
+    /// Seconds of one energy+gradient kernel on `x` by device timestamps, where the backend
+    /// has them (GPU adapters with timestamp queries); None means: time it by the wall clock.
+    fn kernel_seconds(&mut self, _x: &[f64]) -> anyhow::Result<Option<f64>> {
+        Ok(None)
+    }
     /// Whether [`Backend::gd_engine`] runs GD with the points kept on the device.
     fn has_gd_engine(&self) -> bool {
         false

@@ -98,19 +98,16 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 break;
             }
             let reps = ((1.0 / first.max(1e-6)) as usize).clamp(2, 50);
-            let t = Instant::now();
-            for _ in 0..reps {
-                b.energy_grad(&x, &mut g)?;
-            }
-            let mut per_eval = t.elapsed().as_secs_f64() / reps as f64;
-            let mut timer = "wall";
-            if kind == BackendKind::Gpu || b.name().starts_with("gpu") {
-                let mut g = backend::gpu::GpuBackend::new(pot, a.adapter.as_deref())?;
-                g.kernel_seconds(&x)?; // warm-up
-                if let Some(s) = g.kernel_seconds(&x)? {
-                    (per_eval, timer) = (s, "timestamp");
+            let (per_eval, timer) = match b.kernel_seconds(&x)? {
+                Some(s) => (s, "timestamp"),
+                None => {
+                    let t = Instant::now();
+                    for _ in 0..reps {
+                        b.energy_grad(&x, &mut g)?;
+                    }
+                    (t.elapsed().as_secs_f64() / reps as f64, "wall")
                 }
-            }
+            };
             let steps = reps.min(10);
             let opts = Options {
                 method: Method::Gd,

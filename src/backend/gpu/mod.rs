@@ -334,9 +334,54 @@ impl GpuBackend {
         enc.finish()
     }
 
-    /// Seconds the forces kernel takes on `x`, from GPU timestamps; None where the adapter
-    /// has no timestamp queries.
-    pub fn kernel_seconds(&mut self, x: &[f64]) -> anyhow::Result<Option<f64>> {
+    fn read(
+        &mut self,
+        which: impl Fn(&Buffers) -> &wgpu::Buffer,
+        size: u64,
+    ) -> anyhow::Result<Vec<u8>> {
+        let b = self.bufs.as_ref().expect("buffers exist");
+        let bytes = self.gpu.read(which(b), size)?;
+        self.transfers.readbacks += 1;
+        self.transfers.readback_bytes += size;
+        Ok(bytes)
+    }
+
+    /// (energy, relative tangential gradient, max |∇_t E_i|) from the 16-byte reduction.
+    fn reduced(&mut self) -> anyhow::Result<(f64, f64, f64)> {
+        let n = self.bufs.as_ref().expect("buffers exist").n as f64;
+        let bytes = self.read(|b| &b.result, 16)?;
+        let r: &[f32] = bytemuck::cast_slice(&bytes);
+        let s = self.scaled.scale;
+        let mean = r[1] as f64 / n;
+        let rel = if mean > 0.0 { r[2] as f64 / mean } else { 0.0 };
+        Ok((0.5 * s * r[0] as f64, rel, s * r[2] as f64))
+    }
+}
+
+impl Backend for GpuBackend {
+    fn name(&self) -> String {
+        format!("gpu ({})", self.gpu.info.name)
+    }
+
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64> {
+        let n = x.len() / 3;
+        self.upload(x, 0)?;
+        let cmd = self.encode(None, 0, false);
+        self.gpu.queue.submit([cmd]);
+        let bytes = self.read(|b| &b.grad[0], 16 * n as u64)?;
+        let rows: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+        let s = self.scaled.scale;
+        let mut e = KahanSum::default();
+        for (g, r) in grad.chunks_exact_mut(3).zip(rows) {
+            for k in 0..3 {
+                g[k] = -s * r[k] as f64;
+            }
+            e.add(r[3] as f64);
+        }
+        Ok(0.5 * s * e.value())
+    }
+
+    fn kernel_seconds(&mut self, x: &[f64]) -> anyhow::Result<Option<f64>> {
         if !self
             .gpu
             .device
@@ -384,53 +429,6 @@ impl GpuBackend {
         Ok(Some(
             ticks * self.gpu.queue.get_timestamp_period() as f64 * 1e-9,
         ))
-    }
-
-    fn read(
-        &mut self,
-        which: impl Fn(&Buffers) -> &wgpu::Buffer,
-        size: u64,
-    ) -> anyhow::Result<Vec<u8>> {
-        let b = self.bufs.as_ref().expect("buffers exist");
-        let bytes = self.gpu.read(which(b), size)?;
-        self.transfers.readbacks += 1;
-        self.transfers.readback_bytes += size;
-        Ok(bytes)
-    }
-
-    /// (energy, relative tangential gradient, max |∇_t E_i|) from the 16-byte reduction.
-    fn reduced(&mut self) -> anyhow::Result<(f64, f64, f64)> {
-        let n = self.bufs.as_ref().expect("buffers exist").n as f64;
-        let bytes = self.read(|b| &b.result, 16)?;
-        let r: &[f32] = bytemuck::cast_slice(&bytes);
-        let s = self.scaled.scale;
-        let mean = r[1] as f64 / n;
-        let rel = if mean > 0.0 { r[2] as f64 / mean } else { 0.0 };
-        Ok((0.5 * s * r[0] as f64, rel, s * r[2] as f64))
-    }
-}
-
-impl Backend for GpuBackend {
-    fn name(&self) -> String {
-        format!("gpu ({})", self.gpu.info.name)
-    }
-
-    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64> {
-        let n = x.len() / 3;
-        self.upload(x, 0)?;
-        let cmd = self.encode(None, 0, false);
-        self.gpu.queue.submit([cmd]);
-        let bytes = self.read(|b| &b.grad[0], 16 * n as u64)?;
-        let rows: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
-        let s = self.scaled.scale;
-        let mut e = KahanSum::default();
-        for (g, r) in grad.chunks_exact_mut(3).zip(rows) {
-            for k in 0..3 {
-                g[k] = -s * r[k] as f64;
-            }
-            e.add(r[3] as f64);
-        }
-        Ok(0.5 * s * e.value())
     }
 
     fn precision(&self) -> f64 {
