@@ -1,5 +1,8 @@
 //! The potentials, their gradients, and the fast CPU backend against the f64 reference.
 
+mod common;
+
+use common::rel_err;
 use unisphere::backend::cpu::{Fast, Isa};
 use unisphere::backend::reference::Reference;
 use unisphere::backend::Backend;
@@ -8,12 +11,6 @@ use unisphere::potential::{Kind, Potential};
 
 const KINDS: [Kind; 4] = [Kind::V1, Kind::V2, Kind::V3, Kind::V4];
 const ALPHAS: [f64; 5] = [1.0, 2.5, 6.0, 7.0, 12.0];
-
-fn rel_err(a: &[f64], b: &[f64]) -> f64 {
-    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum();
-    let den: f64 = b.iter().map(|y| y * y).sum();
-    (num / den).sqrt()
-}
 
 #[test]
 fn closed_forms_of_each_kind() {

@@ -199,24 +199,29 @@ fn print_summary(s: &Summary, json: bool) -> anyhow::Result<()> {
 
 pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
     let start = read_points(&a.input)?;
-    let (out, summary) = optimize_set(&start, &a.input.display().to_string(), &a.opts)?;
-    if let Some(path) = &a.output {
-        out.points.write(path)?;
-    }
-    if a.output.as_deref() != Some(std::path::Path::new("-")) {
-        print_summary(&summary, a.opts.json)?;
-    }
-    Ok(())
+    let what = a.input.display().to_string();
+    optimize_and_report(&start, &what, &a.opts, a.output.as_deref())
 }
 
 pub fn run_run(a: RunArgs) -> anyhow::Result<()> {
-    let (start, what, out_opt) = a.method.build()?;
-    let (out, summary) = optimize_set(&start, &what, &a.opts).context("optimizing")?;
-    if let Some(path) = &out_opt.output {
+    let (start, what, out) = a.method.build()?;
+    optimize_and_report(&start, &what, &a.opts, out.output.as_deref()).context("optimizing")
+}
+
+/// Optimizes, writes the points (if asked) and prints the summary, unless the points went
+/// to stdout.
+fn optimize_and_report(
+    start: &PointSet,
+    what: &str,
+    o: &OptimizeOptions,
+    output: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    let (out, summary) = optimize_set(start, what, o)?;
+    if let Some(path) = output {
         out.points.write(path)?;
     }
-    if out_opt.output.as_deref() != Some(std::path::Path::new("-")) {
-        print_summary(&summary, a.opts.json)?;
+    if output != Some(std::path::Path::new("-")) {
+        print_summary(&summary, o.json)?;
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Pair distances: the exact k smallest (cell-grid neighbour search, no N² memory), the
 //! first peak of g(r) and the separation ratio R, and all-pairs histograms.
 
+use crate::backend::KahanSum;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -116,18 +117,8 @@ fn ordered(sorted: &[(f64, u32, u32)], k: usize) -> f64 {
 pub fn first_peak(sorted: &[(f64, u32, u32)], n: usize) -> FirstPeak {
     let k = 3 * (n - 2);
     let peak = &sorted[..k];
-    let (mut sum, mut c) = (0.0f64, 0.0f64);
-    for &(d, _, _) in peak {
-        // Neumaier: the mean must be exact enough for mean − min ≈ 1e-16 on LP sets.
-        let t = sum + d;
-        c += if sum.abs() >= d.abs() {
-            (sum - t) + d
-        } else {
-            (d - t) + sum
-        };
-        sum = t;
-    }
-    let mean = (sum + c) / k as f64;
+    // Compensated: the mean must be exact enough for mean − min ≈ 1e-16 on LP sets.
+    let mean = peak.iter().map(|p| p.0).sum::<KahanSum>().value() / k as f64;
     let var = peak
         .iter()
         .map(|&(d, _, _)| (d - mean) * (d - mean))
