@@ -61,10 +61,13 @@ pub fn make_on(
     adapter: Option<&str>,
 ) -> anyhow::Result<Box<dyn Backend>> {
     Ok(match kind {
-        BackendKind::Auto if adapter.is_some() || gpu::hardware_gpu_present() => {
-            Box::new(gpu::GpuBackend::new(pot, adapter)?)
-        }
-        BackendKind::Cpu | BackendKind::Auto => Box::new(cpu::Fast::new(pot)),
+        BackendKind::Auto if adapter.is_some() => Box::new(gpu::GpuBackend::new(pot, adapter)?),
+        // A hardware GPU if one is found (adapters are enumerated once), else the fast CPU path.
+        BackendKind::Auto => match gpu::pick_adapter(None, true) {
+            Ok(a) => Box::new(gpu::GpuBackend::on(pot, &a)?),
+            Err(_) => Box::new(cpu::Fast::new(pot)),
+        },
+        BackendKind::Cpu => Box::new(cpu::Fast::new(pot)),
         BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),
         BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, adapter)?),
     })

@@ -139,11 +139,6 @@ pub fn pick_adapter(name: Option<&str>, hardware_only: bool) -> anyhow::Result<w
         .ok_or_else(|| anyhow::anyhow!(NO_ADAPTER))
 }
 
-/// Whether a hardware (non-CPU) adapter exists, for `--backend auto`.
-pub fn hardware_gpu_present() -> bool {
-    pick_adapter(None, true).is_ok()
-}
-
 /// A device with the adapter's full limits, and the record of a device loss.
 pub struct Gpu {
     pub device: wgpu::Device,

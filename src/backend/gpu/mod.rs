@@ -8,7 +8,7 @@ use super::{Backend, KahanSum};
 use crate::optimize::gd::GdEngine;
 use crate::potential::{Potential, Scaled};
 use bytemuck::{Pod, Zeroable};
-pub use context::{hardware_gpu_present, list_adapters, AdapterReport, Gpu};
+pub use context::{list_adapters, pick_adapter, AdapterReport, Gpu};
 use wgpu::util::DeviceExt;
 
 /// Mirrors `PotParams` in potential.wgsl.
@@ -108,8 +108,12 @@ fn split(x: &[f64]) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
 impl GpuBackend {
     /// Opens `adapter` (by name, or the best one) for potential `pot`.
     pub fn new(pot: Potential, adapter: Option<&str>) -> anyhow::Result<GpuBackend> {
-        let a = context::pick_adapter(adapter, false)?;
-        let gpu = Gpu::new(&a)?;
+        GpuBackend::on(pot, &context::pick_adapter(adapter, false)?)
+    }
+
+    /// Opens a chosen adapter for potential `pot`.
+    pub fn on(pot: Potential, adapter: &wgpu::Adapter) -> anyhow::Result<GpuBackend> {
+        let gpu = Gpu::new(adapter)?;
         let wg: u32 = std::env::var("UNISPHERE_GPU_WG")
             .ok()
             .and_then(|s| s.parse().ok())
