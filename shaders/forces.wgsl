@@ -1,11 +1,11 @@
 // All-pairs forces, one invocation per point i, j-points staged through workgroup memory in
 // tiles of WG. Coordinates are double-f32 (hi + lo) so differences of nearby points keep
-// f64-like accuracy. grad[i] = (Σ_j s·(x_i − x_j), Σ_j w): multiply the xyz by −scale for
-// ∇E and the w by scale/2 for the row's share of E. Tile partial sums are added into
-// compensated (Kahan) row sums. One dispatch covers the j in [chunk.x, chunk.y) and, when
+// f64-like accuracy. grad[i] = (Σ_j s·(x_i − x_j), Σ_j w): multiply the xyz by the host's
+// grad_factor for ∇E and the w by scale/2 for the row's share of E. Tile partial sums are
+// added into compensated (Neumaier, sum.wgsl) row sums. One dispatch covers the j in [chunk.x, chunk.y) and, when
 // chunk.z = 1, adds to grad instead of overwriting it: the host splits j into chunks so no
 // invocation loops more than 65 535 times (lavapipe's cap) and no dispatch runs for long.
-// Needs potential.wgsl in front of it.
+// Needs potential.wgsl and sum.wgsl in front of it.
 
 @group(0) @binding(0) var<uniform> pot: PotParams;
 @group(0) @binding(1) var<uniform> n_points: vec4<u32>;
@@ -26,10 +26,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
     let ic = min(i, n - 1u);
     let xi_h = pos_hi[ic].xyz;
     let xi_l = pos_lo[ic].xyz;
-    var e = 0.0;
-    var ec = 0.0;
-    var g = vec3<f32>(0.0);
-    var gc = vec3<f32>(0.0);
+    // (Σ s·d, Σ w) and its compensation.
+    var acc = vec4<f32>(0.0);
+    var comp = vec4<f32>(0.0);
     for (var t = chunk.x; t < chunk.y; t = t + WG) {
         let j = min(t + lid.x, n - 1u);
         tile_hi[lid.x] = pos_hi[j];
@@ -46,19 +45,11 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocati
             pe = pe + ws.x;
             pg = pg + ws.y * d;
         }
-        // Kahan: add the tile's partial sums into the row sums.
-        let ye = pe - ec;
-        let te = e + ye;
-        ec = (te - e) - ye;
-        e = te;
-        let yg = pg - gc;
-        let tg = g + yg;
-        gc = (tg - g) - yg;
-        g = tg;
+        neumaier_add(&acc, &comp, vec4<f32>(pg, pe));
         workgroupBarrier();
     }
     if i < n {
-        var out = vec4<f32>(g, e);
+        var out = acc + comp;
         if chunk.z == 1u {
             out = out + grad[i];
         }

@@ -1,7 +1,9 @@
 // The pair potential of src/potential.rs in the scaled form that the f32 kernels use:
-//   V = scale · w,  w = (unit/r)^α · e^(−βr),  dV/dr / r = −scale · s,  s = w · (α/r² + β/r),
-// with `unit` the power of two nearest r0 (multiplying by it is exact). `scale` is applied by
-// the host in f64. A test holds this file equal to the Rust definition.
+//   V = scale · w,  w = (unit/r)^α · e^(−βr),  dV/dr / r = grad_factor · s,
+//   s = w · (α/r² + β/r) when β ≠ 0,  s = w / r² when β = 0 (α is then in grad_factor),
+// with `unit` the power of two nearest r0 (multiplying by it is exact). `scale` and
+// grad_factor are applied by the host in f64. PotParams mirrors F32Params in
+// src/potential.rs; tests hold the layout and the values equal to the Rust definition.
 
 struct PotParams {
     unit: f32,
@@ -48,5 +50,5 @@ fn pair_terms(r2: f32, y: f32, p: PotParams) -> vec2<f32> {
         w = w * exp2(r * p.beta_log2e);
         return vec2<f32>(w, w * (p.alpha * y2 + p.beta * y));
     }
-    return vec2<f32>(w, w * p.alpha * y2);
+    return vec2<f32>(w, w * y2);
 }

@@ -1,8 +1,8 @@
 // Reductions that let the host read a few bytes per step instead of the point set.
 // reduce_points: per workgroup of 256 points, the pairwise sums of the row energies and of
 // |grad|, and the largest tangential |grad| (grad projected off x_i), into partial[wg].
-// reduce_partials: one workgroup folds all partials into result[0]. Energies are summed as
-// (sum, compensation) pairs.
+// reduce_partials: one workgroup folds all partials into result[0], the energies with a
+// compensated sum (sum.wgsl in front of this file).
 
 @group(0) @binding(0) var<uniform> n_points: vec4<u32>;
 @group(0) @binding(1) var<storage, read> grad: array<vec4<f32>>;
@@ -55,20 +55,17 @@ fn reduce_points(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_i
 @compute @workgroup_size(256)
 fn reduce_partials(@builtin(local_invocation_id) lid: vec3<u32>) {
     let count = n_points.y;
-    var e = 0.0;
-    var ec = 0.0;
+    var e = vec4<f32>(0.0);
+    var ec = vec4<f32>(0.0);
     var gn = 0.0;
     var tn = 0.0;
     for (var k = lid.x; k < count; k = k + RW) {
         let p = partial[k];
-        let y = p.x - ec;
-        let t = e + y;
-        ec = (t - e) - y;
-        e = t;
+        neumaier_add(&e, &ec, vec4<f32>(p.x, 0.0, 0.0, 0.0));
         gn = gn + p.y;
         tn = max(tn, p.z);
     }
-    let total = fold(lid.x, e, gn, tn);
+    let total = fold(lid.x, e.x + ec.x, gn, tn);
     if lid.x == 0u {
         result[0] = vec4<f32>(total, 0.0);
     }

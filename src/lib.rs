@@ -19,11 +19,23 @@
 //! # }
 //! ```
 
+//!
+//! The crate is layered; an arrow only points down (ARCHITECTURE.md draws it):
+//! `points`, `potential`, `sum`, `sphere`, `error` → `generate`, `backend` → `optimize`,
+//! `measure` → `report`. The command line (`src/cli`, behind the default `cli` feature) sits
+//! on top; the library prints nothing, reads no environment variable and returns typed
+//! [`Error`]s.
+
 pub mod backend;
+pub mod error;
 pub mod generate;
 pub mod measure;
 pub mod optimize;
 pub mod points;
 pub mod potential;
+pub mod report;
+pub mod sphere;
+pub mod sum;
 
+pub use error::{Error, Result};
 pub use points::PointSet;

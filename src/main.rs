@@ -5,9 +5,31 @@ mod cli;
 use clap::Parser;
 use std::process::ExitCode;
 
+/// Prints the library's warnings (the `log` crate) to stderr as "warning: …".
+struct StderrLog;
+
+impl log::Log for StderrLog {
+    fn enabled(&self, m: &log::Metadata) -> bool {
+        m.level() <= log::Level::Warn
+    }
+    fn log(&self, r: &log::Record) {
+        if self.enabled(r.metadata()) {
+            eprintln!("{}: {}", r.level().as_str().to_lowercase(), r.args());
+        }
+    }
+    fn flush(&self) {}
+}
+
 fn main() -> ExitCode {
+    // Mesa's Vulkan drivers print an error line when XDG_RUNTIME_DIR is unset (as in CI and
+    // containers); compute needs no display, so point it somewhere harmless. Set here, before
+    // any thread starts.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
+    let _ = log::set_logger(&StderrLog).map(|()| log::set_max_level(log::LevelFilter::Warn));
     let args = cli::Cli::parse();
-    match cli::run(args) {
+    match cli::execute(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

@@ -14,9 +14,11 @@
 //! CPU and WGSL kernels evaluate the same V in the scaled form of [`Scaled`], and a test
 //! holds the forms equal.
 
+use crate::error::PotentialError;
 use std::fmt;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Kind {
     /// r^−α
@@ -88,31 +90,23 @@ impl Potential {
         alpha: Option<f64>,
         r0: Option<f64>,
         n: usize,
-    ) -> Result<Potential, String> {
+    ) -> Result<Potential, PotentialError> {
         let alpha = match (kind, alpha) {
             (Kind::Coulomb, None) => 1.0,
             (Kind::Coulomb, Some(1.0)) => 1.0,
-            (Kind::Coulomb, Some(a)) => {
-                return Err(format!(
-                    "coulomb has α = 1; for α = {a} use --potential v1 --alpha {a}"
-                ))
-            }
+            (Kind::Coulomb, Some(a)) => return Err(PotentialError::CoulombAlpha(a)),
             (_, Some(a)) => a,
-            (Kind::Riesz, None) => {
-                return Err("--potential riesz needs --alpha S (the Riesz exponent s)".into())
-            }
+            (Kind::Riesz, None) => return Err(PotentialError::RieszNeedsAlpha),
             // The paper's best exponent.
             (_, None) => DEFAULT_ALPHA,
         };
         if !(alpha.is_finite() && alpha > 0.0) {
-            return Err(format!("--alpha must be a finite number > 0, got {alpha}"));
+            return Err(PotentialError::Alpha(alpha));
         }
         let r0 = match r0 {
-            Some(r) if !(r.is_finite() && r > 0.0) => {
-                return Err(format!("--r0 must be a finite number > 0, got {r}"))
-            }
+            Some(r) if !(r.is_finite() && r > 0.0) => return Err(PotentialError::R0(r)),
             Some(r) => r,
-            None if n == 0 => return Err("r0 needs at least one point".into()),
+            None if n == 0 => return Err(PotentialError::NoPoints),
             None => default_r0(n),
         };
         Ok(Potential { kind, alpha, r0 })
@@ -204,7 +198,47 @@ impl Pair {
     }
 }
 
+/// The potential's constants as the f32 kernels take them, packed once for the CPU SIMD
+/// kernel and the WGSL `PotParams` (a test holds the two layouts equal). Both kernels sum
+/// w = (unit/r)^α·e^(−βr) and s = w·(α/r² + β/r) when β ≠ 0, or s = w/r² when β = 0 (the
+/// constant α is then applied once, by [`Scaled::grad_factor`], instead of once per pair).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct F32Params {
+    pub unit: f32,
+    pub alpha: f32,
+    pub beta: f32,
+    /// −β·log2(e), for e^(−βr) = 2^(r·this)
+    pub beta_log2e: f32,
+    /// α when it is an integer (1..=64), else 0: integer powers multiply instead of exp2/log2.
+    pub int_alpha: u32,
+    /// 1 when β ≠ 0.
+    pub use_exp: u32,
+    pub _pad: [u32; 2],
+}
+
 impl Scaled {
+    pub fn f32_params(&self) -> F32Params {
+        F32Params {
+            unit: self.unit as f32,
+            alpha: self.alpha as f32,
+            beta: self.beta as f32,
+            beta_log2e: (-self.beta * std::f64::consts::LOG2_E) as f32,
+            int_alpha: self.int_alpha.unwrap_or(0),
+            use_exp: (self.beta != 0.0) as u32,
+            _pad: [0; 2],
+        }
+    }
+
+    /// ∇_i E = grad_factor · Σ_j s_ij (x_i − x_j) for the kernels' s (see [`F32Params`]).
+    pub fn grad_factor(&self) -> f64 {
+        if self.beta != 0.0 {
+            -self.scale
+        } else {
+            -self.scale * self.alpha
+        }
+    }
+
     /// V and dV/dr/r from the scaled form, in f64 (what the f32 kernels approximate).
     pub fn value_slope_over_r(&self, r: f64) -> (f64, f64) {
         let w = (self.unit / r).powf(self.alpha) * (-self.beta * r).exp();

@@ -32,7 +32,10 @@ fn lp_counts_match_formula() {
 
 #[test]
 fn lp_rejects_bad_indices() {
-    assert!(generate::lp(0, 0).unwrap_err().contains("m ≥ 1"));
+    assert!(generate::lp(0, 0)
+        .unwrap_err()
+        .to_string()
+        .contains("m ≥ 1"));
     assert!(generate::lp(2, 3).is_err());
 }
 

@@ -3,9 +3,10 @@
 mod common;
 
 use common::{first_peak_std_over_mean, rel_err, run, stderr};
-use unisphere::backend::gpu::{self, context::wgsl, GpuBackend};
+use unisphere::backend::gpu::{self, context::wgsl, GpuBackend, GpuOptions};
 use unisphere::backend::{make, reference, Backend, BackendKind};
 use unisphere::generate;
+use unisphere::measure::energy::energy_and_min_distance;
 use unisphere::optimize::{optimize, Method, Options};
 use unisphere::potential::{Kind, Potential};
 
@@ -33,7 +34,7 @@ fn wgsl_potential_equals_rust_potential() {
     for kind in KINDS {
         for alpha in [1.0, 2.5, 6.0, 7.0, 12.0] {
             let pot = Potential::new(kind, Some(alpha), None, 1000).unwrap();
-            let got = gpu::probe_potential(&pot, &rs, None).unwrap();
+            let got = gpu::probe_potential(&pot, &rs, &GpuOptions::default()).unwrap();
             let beta = if matches!(kind, Kind::V2 | Kind::V4) {
                 1.0 / pot.r0
             } else {
@@ -81,7 +82,7 @@ fn gpu_matches_cpu_f64() {
         for kind in KINDS {
             for alpha in [1.0, 2.5, 7.0, 12.0] {
                 let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
-                let mut g = GpuBackend::new(pot, None).unwrap();
+                let mut g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
                 let (ge, ee) = compare(set, &mut g, pot);
                 assert!(
                     ge <= 1e-5 && ee <= 1e-6,
@@ -101,7 +102,7 @@ fn gpu_large_n_matches_sampled_reference_rows() {
     let set = generate::random(n, 77).unwrap();
     let x = set.to_flat();
     let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();
-    let mut g = GpuBackend::new(pot, None).unwrap();
+    let mut g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
     let mut grad = vec![0.0; x.len()];
     g.energy_grad(&x, &mut grad).unwrap();
     let (mut num, mut den) = (0.0, 0.0);
@@ -130,10 +131,10 @@ fn gpu_optimization_reaches_the_reference_minimum() {
             };
             let mut r = make(BackendKind::CpuF64, pot).unwrap();
             let ref_out = optimize(&set, r.as_mut(), &opts).unwrap();
-            let (e_ref, _) = reference::energy_and_min_distance(&pot, &ref_out.points.points);
+            let (e_ref, _) = energy_and_min_distance(&pot, &ref_out.points.points);
             let peak_ref = first_peak_std_over_mean(&ref_out.points);
             for method in [Method::Gd, Method::Lbfgs] {
-                let mut g = GpuBackend::new(pot, None).unwrap();
+                let mut g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
                 let out = optimize(
                     &set,
                     &mut g,
@@ -143,7 +144,7 @@ fn gpu_optimization_reaches_the_reference_minimum() {
                     },
                 )
                 .unwrap();
-                let (e, _) = reference::energy_and_min_distance(&pot, &out.points.points);
+                let (e, _) = energy_and_min_distance(&pot, &out.points.points);
                 let peak = first_peak_std_over_mean(&out.points);
                 assert!(
                     ((e - e_ref) / e_ref).abs() < 1e-6,
@@ -163,7 +164,7 @@ fn gpu_optimization_reaches_the_reference_minimum() {
 fn device_gd_does_not_read_points_back_per_step() {
     let set = generate::lp(5, 5).unwrap();
     let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
-    let mut g = GpuBackend::new(pot, None).unwrap();
+    let mut g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
     let out = optimize(
         &set,
         &mut g,
@@ -171,11 +172,11 @@ fn device_gd_does_not_read_points_back_per_step() {
             method: Method::Gd,
             max_steps: 30,
             gtol: 0.0,
-            progress: false,
+            ..Default::default()
         },
     )
     .unwrap();
-    let t = g.transfers;
+    let t = g.transfers();
     let n = set.len() as u64;
     assert_eq!(t.uploads, 1, "{t:?}");
     // One reduction per evaluation, then hi and lo of the final points.
@@ -191,14 +192,11 @@ fn device_gd_does_not_read_points_back_per_step() {
 #[test]
 fn too_many_points_fail_before_any_work() {
     let pot = Potential::new(Kind::V3, Some(7.0), None, 1000).unwrap();
-    let g = GpuBackend::new(pot, None).unwrap();
+    let g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
     let max = g.info().max_points as usize;
     assert!(g.check_fits(max).is_ok());
     let e = g.check_fits(max + 1).unwrap_err().to_string();
-    assert!(
-        e.contains("do not fit") && e.contains("--backend cpu"),
-        "{e}"
-    );
+    assert!(e.contains("do not fit") && e.contains("cpu backend"), "{e}");
 }
 
 #[test]
@@ -293,4 +291,121 @@ fn bench_json_has_the_documented_keys() {
         .map(|r| r["backend"].as_str().unwrap())
         .collect();
     assert_eq!(backends, ["cpu-f64", "cpu-f64", "cpu", "cpu", "gpu", "gpu"]);
+}
+
+/// The WGSL structs the host fills have the Rust structs' sizes and member offsets (naga's
+/// reflection of the shaders, no GPU needed).
+#[test]
+fn wgsl_structs_match_rust_layouts() {
+    use unisphere::potential::F32Params;
+    let check = |module: &str, name: &str, size: usize, offsets: &[u32]| {
+        let src = wgsl::modules()
+            .into_iter()
+            .find(|(m, _)| *m == module)
+            .unwrap()
+            .1;
+        let m = naga::front::wgsl::parse_str(&src).unwrap();
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(m.to_ctx()).unwrap();
+        let (handle, ty) = m
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("{module}: no struct {name}"));
+        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+            panic!("{name} is not a struct")
+        };
+        assert_eq!(
+            layouter[handle].size as usize, size,
+            "{module}: {name} size"
+        );
+        let got: Vec<u32> = members.iter().map(|m| m.offset).collect();
+        assert_eq!(got, offsets, "{module}: {name} offsets");
+    };
+    let f = F32Params {
+        unit: 0.0,
+        alpha: 0.0,
+        beta: 0.0,
+        beta_log2e: 0.0,
+        int_alpha: 0,
+        use_exp: 0,
+        _pad: [0; 2],
+    };
+    let base = &f as *const F32Params as usize;
+    let off = |p: *const u8| (p as usize - base) as u32;
+    let rust_offsets = [
+        off(&f.unit as *const f32 as *const u8),
+        off(&f.alpha as *const f32 as *const u8),
+        off(&f.beta as *const f32 as *const u8),
+        off(&f.beta_log2e as *const f32 as *const u8),
+        off(&f.int_alpha as *const u32 as *const u8),
+        off(&f.use_exp as *const u32 as *const u8),
+        off(&f._pad[0] as *const u32 as *const u8),
+        off(&f._pad[1] as *const u32 as *const u8),
+    ];
+    for module in ["forces", "probe"] {
+        check(
+            module,
+            "PotParams",
+            std::mem::size_of::<F32Params>(),
+            &rust_offsets,
+        );
+    }
+    check(
+        "step",
+        "StepParams",
+        std::mem::size_of::<gpu::StepParams>(),
+        &[0, 4, 8, 12],
+    );
+}
+
+/// vello's rule: every shader stage has a CPU twin. One GD trial on the device (step.wgsl,
+/// forces.wgsl, reduce.wgsl) equals the host engine's trial (sphere.rs, cpu-f64) from the
+/// same seeded random start: energy, relative gradient, max gradient and the moved points.
+#[test]
+fn device_gd_trial_equals_host_trial() {
+    use unisphere::backend::{GdEngine, HostEngine};
+    for (kind, alpha) in [(Kind::V3, 7.0), (Kind::V4, 6.0), (Kind::Coulomb, 1.0)] {
+        let set = generate::random(700, 11).unwrap();
+        let x = set.to_flat();
+        let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
+        let mut g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
+        let mut dev = g.device_gd(&x).unwrap();
+        let mut r = reference::Reference::new(pot);
+        let mut host = HostEngine::new(&mut r, x.clone()).unwrap();
+        let (d0, h0) = (dev.current(), host.current());
+        // f32 pair terms: the probe test's per-term bound, (2 + α + βr)·3e-7, doubled for
+        // the sums. A random set's energy is dominated by its closest pairs, so no averaging.
+        let tol = 2.0 * (2.0 + alpha + 1.0) * 3e-7;
+        assert!(((d0.energy - h0.energy) / h0.energy).abs() < tol, "{kind}");
+        // A step that moves the fastest point a tenth of the spacing, as GD's first one.
+        let eta = 0.1 * pot.r0 / h0.max_grad;
+        let (d, h) = (dev.trial(eta).unwrap(), host.trial(eta).unwrap());
+        let rel = |a: f64, b: f64| ((a - b) / b).abs();
+        assert!(
+            rel(d.energy, h.energy) < tol,
+            "{kind}: E {} vs {}",
+            d.energy,
+            h.energy
+        );
+        assert!(rel(d.rel_grad, h.rel_grad) < 1e-3, "{kind}: {d:?} vs {h:?}");
+        assert!(rel(d.max_grad, h.max_grad) < 1e-3, "{kind}: {d:?} vs {h:?}");
+        dev.accept();
+        host.accept();
+        let (pd, ph) = (dev.points().unwrap(), host.points().unwrap());
+        // The move itself is η·∇E ≈ 0.1 r0; the positions agree to f32 rounding of the move.
+        let max_diff = pd
+            .iter()
+            .zip(&ph)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            max_diff < 1e-6 * pot.r0,
+            "{kind}: points differ by {max_diff:e}"
+        );
+        assert!(
+            rel_err(&pd, &x) > 1e-5,
+            "{kind}: the trial did not move the points"
+        );
+    }
 }

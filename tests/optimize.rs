@@ -3,8 +3,9 @@
 mod common;
 
 use common::{run, stderr, tmp};
-use unisphere::backend::{make, reference, BackendKind};
+use unisphere::backend::{make, BackendKind};
 use unisphere::generate;
+use unisphere::measure::energy::energy_and_min_distance;
 use unisphere::optimize::{optimize, Method, Options, StopReason};
 use unisphere::potential::{Kind, Potential};
 use unisphere::PointSet;
@@ -89,7 +90,7 @@ fn minimize(
         },
     )
     .unwrap();
-    let (e, _) = reference::energy_and_min_distance(&pot, &out.points.points);
+    let (e, _) = energy_and_min_distance(&pot, &out.points.points);
     (e, out)
 }
 

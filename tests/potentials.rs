@@ -6,6 +6,7 @@ use common::rel_err;
 use unisphere::backend::cpu::{Fast, Isa};
 use unisphere::backend::reference::Reference;
 use unisphere::backend::Backend;
+use unisphere::error::PotentialError;
 use unisphere::generate;
 use unisphere::potential::{Kind, Potential};
 
@@ -52,22 +53,36 @@ fn slope_is_the_derivative_and_scaled_form_agrees() {
 }
 
 #[test]
-fn bad_parameters_are_clear_errors() {
+fn bad_parameters_are_typed_errors_in_the_librarys_words() {
     let e = Potential::new(Kind::V3, Some(0.0), None, 10).unwrap_err();
-    assert!(e.contains("--alpha") && e.contains("> 0"), "{e}");
+    assert_eq!(e, PotentialError::Alpha(0.0));
+    assert_eq!(e.to_string(), "α must be a finite number > 0, got 0");
     assert!(Potential::new(Kind::V3, Some(f64::NAN), None, 10).is_err());
     assert!(Potential::new(Kind::V3, Some(-1.0), None, 10).is_err());
-    assert!(Potential::new(Kind::Riesz, None, None, 10)
-        .unwrap_err()
-        .contains("needs --alpha"));
+    assert_eq!(
+        Potential::new(Kind::Riesz, None, None, 10).unwrap_err(),
+        PotentialError::RieszNeedsAlpha
+    );
     assert_eq!(Potential::new(Kind::V3, None, None, 10).unwrap().alpha, 7.0);
-    assert!(Potential::new(Kind::V2, Some(2.0), Some(-0.1), 10)
-        .unwrap_err()
-        .contains("--r0"));
-    assert!(Potential::new(Kind::Coulomb, Some(2.0), None, 10)
-        .unwrap_err()
-        .contains("v1"));
-    assert!(Potential::new(Kind::V3, Some(7.0), None, 0).is_err());
+    assert_eq!(
+        Potential::new(Kind::V2, Some(2.0), Some(-0.1), 10).unwrap_err(),
+        PotentialError::R0(-0.1)
+    );
+    let e = Potential::new(Kind::Coulomb, Some(2.0), None, 10).unwrap_err();
+    assert!(e.to_string().contains("v1"), "{e}");
+    assert_eq!(
+        Potential::new(Kind::V3, Some(7.0), None, 0).unwrap_err(),
+        PotentialError::NoPoints
+    );
+    // No flag names below the command line.
+    for e in [
+        PotentialError::Alpha(0.0),
+        PotentialError::RieszNeedsAlpha,
+        PotentialError::R0(0.0),
+        PotentialError::CoulombAlpha(2.0),
+    ] {
+        assert!(!e.to_string().contains("--"), "{e}");
+    }
 }
 
 /// The reference gradient equals central finite differences of the reference energy.
@@ -157,7 +172,11 @@ fn fast_cpu_matches_reference() {
                 let mut g_ref = vec![0.0; x.len()];
                 let e_ref = Reference::new(pot).energy_grad(&x, &mut g_ref).unwrap();
                 for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
-                    let mut fast = Fast::with_isa(pot, isa);
+                    let Ok(mut fast) = Fast::with_isa(pot, isa) else {
+                        eprintln!("skipped: this CPU cannot run the {} kernel", isa.name());
+                        continue;
+                    };
+                    assert_eq!(fast.isa(), isa, "asked for {}", isa.name());
                     let mut g = vec![0.0; x.len()];
                     let e = fast.energy_grad(&x, &mut g).unwrap();
                     let ge = rel_err(&g, &g_ref);

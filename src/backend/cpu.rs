@@ -5,8 +5,11 @@
 //! AVX-512, AVX2+FMA or portable lanes is picked at run time.
 
 use super::simd::{Lanes, Portable};
-use super::{Backend, KahanSum};
-use crate::potential::{Potential, Scaled};
+use super::Backend;
+use crate::error::{Error, Result};
+use crate::potential::{F32Params, Potential, Scaled};
+use crate::sphere::split_f32;
+use crate::sum::NeumaierSum;
 use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns (6 × 512 f32) and their gradients stay in L1.
@@ -22,19 +25,25 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// The widest kernel this CPU runs.
     pub fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::env::var_os("UNISPHERE_NO_AVX512").is_none()
-                && is_x86_feature_detected!("avx512f")
-            {
-                return Isa::Avx512;
-            }
-            if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
-                return Isa::Avx2;
-            }
+        [Isa::Avx512, Isa::Avx2]
+            .into_iter()
+            .find(|i| i.available())
+            .unwrap_or(Isa::Portable)
+    }
+
+    /// Whether this CPU has the features the kernel needs.
+    pub fn available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
+            Isa::Portable => true,
+            #[allow(unreachable_patterns)]
+            _ => false,
         }
-        Isa::Portable
     }
 
     pub fn name(self) -> &'static str {
@@ -62,25 +71,11 @@ impl Soa {
         let mut lo: [Vec<f32>; 3] = std::array::from_fn(|_| vec![0.0; padded]);
         for i in 0..n {
             for k in 0..3 {
-                let v = x[3 * i + k];
-                let h = v as f32;
-                hi[k][i] = h;
-                lo[k][i] = (v - h as f64) as f32;
+                (hi[k][i], lo[k][i]) = split_f32(x[3 * i + k]);
             }
         }
         Soa { n, hi, lo }
     }
-}
-
-/// Kernel constants in f32. The kernel sums w = (unit/r)^α·e^(−βr) and w·(α/r² + β/r)
-/// (see [`Scaled`]); the factor `scale` of V and the sign are applied in f64 afterwards.
-#[derive(Clone, Copy)]
-struct Consts {
-    unit: f32,
-    alpha: f32,
-    beta: f32,
-    /// −β·log2(e), for e^(−βr) = 2^(r·this)
-    beta_log2e: f32,
 }
 
 /// Integer exponents with a kernel of their own (the power unrolls to a few multiplies);
@@ -117,7 +112,7 @@ static IOTA: [f32; 16] = [
 #[allow(clippy::too_many_arguments)]
 unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     soa: &Soa,
-    k: Consts,
+    k: F32Params,
     xi: &[(L, L); 3],
     (i, j): (usize, usize),
     gj: *mut f32,
@@ -171,7 +166,7 @@ const FLUSH_ROWS: usize = 64;
 #[inline(always)]
 unsafe fn tile<L: Lanes, const EXP: bool, const A: u32>(
     soa: &Soa,
-    k: Consts,
+    k: F32Params,
     (bi, bj): (usize, usize),
     g: &mut [f64],
 ) -> f64 {
@@ -218,7 +213,7 @@ unsafe fn tile<L: Lanes, const EXP: bool, const A: u32>(
 macro_rules! entry {
     ($name:ident, $lanes:ty, $($feature:literal)?) => {
         $(#[target_feature(enable = $feature)])?
-        unsafe fn $name(soa: &Soa, k: Consts, exp: bool, int_alpha: u32, tile_ij: (usize, usize), g: &mut [f64]) -> f64 {
+        unsafe fn $name(soa: &Soa, k: F32Params, exp: bool, int_alpha: u32, tile_ij: (usize, usize), g: &mut [f64]) -> f64 {
             macro_rules! go {
                 ($a:literal) => {
                     if exp {
@@ -252,22 +247,20 @@ pub struct Fast {
 
 impl Fast {
     pub fn new(pot: Potential) -> Fast {
-        Fast::with_isa(pot, Isa::detect())
+        Fast::with_isa(pot, Isa::detect()).expect("the detected kernel is available")
     }
 
-    /// A specific kernel (tests compare them); falls back to portable if unsupported.
-    pub fn with_isa(pot: Potential, isa: Isa) -> Fast {
-        let isa = match isa {
-            Isa::Avx512 | Isa::Avx2 if Isa::detect() == Isa::Portable => Isa::Portable,
-            Isa::Avx512 if Isa::detect() == Isa::Avx2 => Isa::Avx2,
-            other => other,
-        };
-        Fast {
+    /// A specific kernel (tests compare them); an error where this CPU cannot run it.
+    pub fn with_isa(pot: Potential, isa: Isa) -> Result<Fast> {
+        if !isa.available() {
+            return Err(Error::IsaUnavailable(isa.name()));
+        }
+        Ok(Fast {
             pot,
             scaled: pot.scaled(),
             isa,
             warned: false,
-        }
+        })
     }
 
     pub fn isa(&self) -> Isa {
@@ -280,18 +273,14 @@ impl Backend for Fast {
         format!("cpu ({})", self.isa.name())
     }
 
-    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64> {
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let soa = Soa::new(x);
         let sc = self.scaled;
-        let k = Consts {
-            unit: sc.unit as f32,
-            alpha: sc.alpha as f32,
-            beta: sc.beta as f32,
-            beta_log2e: (-sc.beta * std::f64::consts::LOG2_E) as f32,
-        };
-        let c = sc.scale;
-        let int_alpha = sc.int_alpha.filter(|a| INT_ALPHAS.contains(a)).unwrap_or(0);
-        let exp = sc.beta != 0.0;
+        let k = sc.f32_params();
+        let int_alpha = Some(k.int_alpha)
+            .filter(|a| INT_ALPHAS.contains(a))
+            .unwrap_or(0);
+        let exp = k.use_exp == 1;
         let isa = self.isa;
         let nb = soa.n.div_ceil(BLOCK);
         let tiles: Vec<(usize, usize)> = (0..nb)
@@ -301,7 +290,7 @@ impl Backend for Fast {
         let (g_sum, e_sum) = tiles
             .par_iter()
             .fold(
-                || (vec![0.0f64; 3 * soa.n], KahanSum::default()),
+                || (vec![0.0f64; 3 * soa.n], NeumaierSum::default()),
                 |(mut g, mut e), &t| {
                     // SAFETY: each entry point runs only when `Isa::detect` found its feature.
                     let te = unsafe {
@@ -318,27 +307,25 @@ impl Backend for Fast {
                 },
             )
             .reduce(
-                || (vec![0.0f64; 3 * soa.n], KahanSum::default()),
+                || (vec![0.0f64; 3 * soa.n], NeumaierSum::default()),
                 |(mut a, mut ea), (b, eb)| {
                     a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
                     ea.add(eb.value());
                     (a, ea)
                 },
             );
-        grad.copy_from_slice(&g_sum);
-        // dV/dr / r = −c·w·(α/r² + β/r): the non-exponential kernel left out α.
-        let gscale = if exp { -c } else { -c * sc.alpha };
-        for g in grad.iter_mut() {
-            *g *= gscale;
+        let gf = sc.grad_factor();
+        for (g, s) in grad.iter_mut().zip(&g_sum) {
+            *g = gf * s;
         }
-        let e = c * e_sum.value();
+        let e = sc.scale * e_sum.value();
         if e.is_finite() && grad.iter().all(|g| g.is_finite()) {
             return Ok(e);
         }
         // Pairs so close that (r0/r)^α leaves f32's range: this evaluation needs f64.
         if !self.warned {
-            eprintln!(
-                "warning: f32 range exceeded (points very close for α = {}); evaluating in f64",
+            log::warn!(
+                "f32 range exceeded (points very close for α = {}); evaluating in f64",
                 sc.alpha
             );
             self.warned = true;

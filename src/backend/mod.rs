@@ -2,10 +2,14 @@
 //! `cpu-f64` is the reference; `cpu` is the fast vectorized path; `gpu` runs WGSL on wgpu.
 
 pub mod cpu;
+pub mod engine;
 pub mod gpu;
 pub mod reference;
 pub mod simd;
 
+pub use engine::{GdEngine, GdState, HostEngine};
+
+use crate::error::Result;
 use crate::potential::Potential;
 
 /// Energy and gradient of a point set: what every optimizer needs.
@@ -14,28 +18,23 @@ pub trait Backend {
     fn name(&self) -> String;
     /// E = Σ_{i<j} V(|x_i − x_j|) at the unit vectors `x` (flat, 3N) and its Euclidean
     /// gradient, written to `grad` (3N).
-    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64>;
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64>;
     /// Relative rounding level of the energies and gradients this backend returns.
     fn precision(&self) -> f64;
     /// Seconds of one energy+gradient kernel on `x` by device timestamps, where the backend
     /// has them (GPU adapters with timestamp queries); None means: time it by the wall clock.
-    fn kernel_seconds(&mut self, _x: &[f64]) -> anyhow::Result<Option<f64>> {
+    fn kernel_seconds(&mut self, _x: &[f64]) -> Result<Option<f64>> {
         Ok(None)
     }
-    /// Whether [`Backend::gd_engine`] runs GD with the points kept on the device.
-    fn has_gd_engine(&self) -> bool {
-        false
-    }
-    /// A gradient-descent engine that keeps the points on the device (GPU backends).
-    fn gd_engine(
-        &mut self,
-        _start: &[f64],
-    ) -> anyhow::Result<Box<dyn crate::optimize::gd::GdEngine + '_>> {
-        anyhow::bail!("{} has no device GD engine", self.name())
+    /// A gradient-descent engine that keeps the points on the device, starting from `start`
+    /// (GPU backends); None where GD runs on the host ([`HostEngine`]).
+    fn gd_engine(&mut self, _start: &[f64]) -> Option<Result<Box<dyn GdEngine>>> {
+        None
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum BackendKind {
     /// A hardware GPU when one is present, else `cpu`.
@@ -49,57 +48,40 @@ pub enum BackendKind {
     Gpu,
 }
 
-/// Builds the backend for `kind` and potential `pot`.
-pub fn make(kind: BackendKind, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
-    make_on(kind, pot, None)
+impl BackendKind {
+    /// The name the command line and JSON use.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Auto => "auto",
+            BackendKind::Cpu => "cpu",
+            BackendKind::CpuF64 => "cpu-f64",
+            BackendKind::Gpu => "gpu",
+        }
+    }
 }
 
-/// As [`make`], with the GPU adapter chosen by name (`--adapter`).
-pub fn make_on(
+/// Builds the backend for `kind` and potential `pot`, with default GPU options.
+pub fn make(kind: BackendKind, pot: Potential) -> Result<Box<dyn Backend>> {
+    make_with(kind, pot, &gpu::GpuOptions::default())
+}
+
+/// As [`make`], with the GPU adapter and device options given.
+pub fn make_with(
     kind: BackendKind,
     pot: Potential,
-    adapter: Option<&str>,
-) -> anyhow::Result<Box<dyn Backend>> {
+    gpu_opts: &gpu::GpuOptions,
+) -> Result<Box<dyn Backend>> {
     Ok(match kind {
-        BackendKind::Auto if adapter.is_some() => Box::new(gpu::GpuBackend::new(pot, adapter)?),
+        BackendKind::Auto if gpu_opts.adapter.is_some() => {
+            Box::new(gpu::GpuBackend::new(pot, gpu_opts)?)
+        }
         // A hardware GPU if one is found (adapters are enumerated once), else the fast CPU path.
-        BackendKind::Auto => match gpu::pick_adapter(None, true) {
-            Ok(a) => Box::new(gpu::GpuBackend::on(pot, &a)?),
+        BackendKind::Auto => match gpu::pick_adapter(gpu_opts, true) {
+            Ok(a) => Box::new(gpu::GpuBackend::on(pot, &a, gpu_opts)?),
             Err(_) => Box::new(cpu::Fast::new(pot)),
         },
         BackendKind::Cpu => Box::new(cpu::Fast::new(pot)),
         BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),
-        BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, adapter)?),
+        BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, gpu_opts)?),
     })
-}
-
-/// Neumaier's compensated sum.
-#[derive(Clone, Copy, Default, Debug)]
-pub struct KahanSum {
-    sum: f64,
-    c: f64,
-}
-
-impl KahanSum {
-    #[inline]
-    pub fn add(&mut self, x: f64) {
-        let t = self.sum + x;
-        if self.sum.abs() >= x.abs() {
-            self.c += (self.sum - t) + x;
-        } else {
-            self.c += (x - t) + self.sum;
-        }
-        self.sum = t;
-    }
-    pub fn value(&self) -> f64 {
-        self.sum + self.c
-    }
-}
-
-impl std::iter::Sum<f64> for KahanSum {
-    fn sum<I: Iterator<Item = f64>>(iter: I) -> Self {
-        let mut k = KahanSum::default();
-        iter.for_each(|x| k.add(x));
-        k
-    }
 }

@@ -1,8 +1,10 @@
 //! `cpu-f64`: the reference backend. Straight all-pairs sums in f64, compensated, one
 //! row per point (each pair is evaluated from both sides, so rows are independent).
 
-use super::{Backend, KahanSum};
+use super::Backend;
+use crate::error::Result;
 use crate::potential::Potential;
+use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -19,11 +21,11 @@ impl Reference {
 /// Row i of the all-pairs sum: Σ_{j≠i} V(r_ij) and Σ_{j≠i} V'(r_ij) (x_i − x_j)/r_ij.
 pub fn row(pot: &Potential, pts: &[DVec3], i: usize) -> (f64, DVec3) {
     let (pair, xi) = (pot.pair(), pts[i]);
-    let mut e = KahanSum::default();
+    let mut e = NeumaierSum::default();
     let (mut gx, mut gy, mut gz) = (
-        KahanSum::default(),
-        KahanSum::default(),
-        KahanSum::default(),
+        NeumaierSum::default(),
+        NeumaierSum::default(),
+        NeumaierSum::default(),
     );
     for (j, &xj) in pts.iter().enumerate() {
         if j == i {
@@ -46,7 +48,7 @@ impl Backend for Reference {
         "cpu-f64".into()
     }
 
-    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64> {
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let pts: Vec<DVec3> = x.chunks_exact(3).map(DVec3::from_slice).collect();
         let rows: Vec<f64> = grad
             .par_chunks_mut(3)
@@ -57,34 +59,10 @@ impl Backend for Reference {
                 e
             })
             .collect();
-        Ok(0.5 * rows.into_iter().sum::<KahanSum>().value())
+        Ok(0.5 * rows.into_iter().sum::<NeumaierSum>().value())
     }
 
     fn precision(&self) -> f64 {
         1e-14
     }
-}
-
-/// Σ_{i<j} V(r_ij) in f64 (compensated) and the smallest distance: the check every
-/// optimizer result gets, whichever backend produced it.
-pub fn energy_and_min_distance(pot: &Potential, pts: &[DVec3]) -> (f64, f64) {
-    let pair = pot.pair();
-    let rows: Vec<(f64, f64)> = (0..pts.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut e = KahanSum::default();
-            let mut dmin = f64::INFINITY;
-            for &xj in &pts[i + 1..] {
-                let r = pts[i].distance(xj);
-                dmin = dmin.min(r);
-                e.add(pair.value(r));
-            }
-            (e.value(), dmin)
-        })
-        .collect();
-    let dmin = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
-    (
-        rows.into_iter().map(|r| r.0).sum::<KahanSum>().value(),
-        dmin,
-    )
 }

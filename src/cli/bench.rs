@@ -1,11 +1,14 @@
 //! `bench`: pair interactions per second and time per step, every backend side by side.
 
-use clap::{Args, ValueEnum};
+use super::args::{AdapterArgs, Explain, PotentialArgs};
+use clap::Args;
 use std::time::Instant;
-use unisphere::backend::{self, BackendKind};
+use unisphere::backend::BackendKind;
 use unisphere::generate;
+use unisphere::measure::energy::energy_and_min_distance;
 use unisphere::optimize::{self, Method, Options};
-use unisphere::potential::{Kind, Potential};
+use unisphere::potential::Kind;
+use unisphere::report::{self, Table};
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -15,19 +18,17 @@ pub struct BenchArgs {
     /// Backends to compare (comma-separated; gpu needs a Vulkan, Metal or DX12 adapter).
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [BackendKind::CpuF64, BackendKind::Cpu, BackendKind::Gpu])]
     pub backends: Vec<BackendKind>,
-    #[arg(long, short = 'p', value_enum, default_value_t = Kind::V3)]
-    pub potential: Kind,
-    #[arg(long, short = 'a', default_value_t = 7.0)]
-    pub alpha: f64,
+    #[command(flatten)]
+    pub potential: PotentialArgs,
     /// Skip a (backend, N) whose first evaluation takes longer than this many seconds.
     #[arg(long, default_value_t = 20.0)]
     pub max_seconds: f64,
     /// Also time a whole minimization from LP(20,0), N = 4002, per backend.
     #[arg(long)]
     pub minimum: bool,
-    /// GPU adapter (a part of its name) [env: WGPU_ADAPTER_NAME].
-    #[arg(long)]
-    pub adapter: Option<String>,
+    #[command(flatten)]
+    pub adapter: AdapterArgs,
+    /// Print the rows as JSON ({"results": [...], "minimum": [...]}).
     #[arg(long)]
     pub json: bool,
 }
@@ -74,10 +75,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                     continue;
                 }
             }
-            let set = generate::random(n, 42).map_err(anyhow::Error::msg)?;
-            let pot =
-                Potential::new(a.potential, Some(a.alpha), None, n).map_err(anyhow::Error::msg)?;
-            let mut b = match backend::make_on(kind, pot, a.adapter.as_deref()) {
+            let set = generate::random(n, 42).explained()?;
+            let pot = a.potential.build(n)?;
+            let mut b = match a.adapter.build(kind, pot) {
                 Ok(b) => b,
                 Err(e) => {
                     eprintln!("bench: skipping {kind:?}: {e:#}");
@@ -87,7 +87,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let x = set.to_flat();
             let mut g = vec![0.0; x.len()];
             let t = Instant::now();
-            b.energy_grad(&x, &mut g)?; // warm-up: pipelines, buffers, caches
+            b.energy_grad(&x, &mut g).explained()?; // warm-up: pipelines, buffers, caches
             let first = t.elapsed().as_secs_f64();
             last = Some((n, first));
             if first > a.max_seconds {
@@ -98,12 +98,12 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 break;
             }
             let reps = ((1.0 / first.max(1e-6)) as usize).clamp(2, 50);
-            let (per_eval, timer) = match b.kernel_seconds(&x)? {
+            let (per_eval, timer) = match b.kernel_seconds(&x).explained()? {
                 Some(s) => (s, "timestamp"),
                 None => {
                     let t = Instant::now();
                     for _ in 0..reps {
-                        b.energy_grad(&x, &mut g)?;
+                        b.energy_grad(&x, &mut g).explained()?;
                     }
                     (t.elapsed().as_secs_f64() / reps as f64, "wall")
                 }
@@ -113,19 +113,15 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 method: Method::Gd,
                 max_steps: steps,
                 gtol: 0.0,
-                progress: false,
+                ..Default::default()
             };
-            let out = optimize::optimize(&set, b.as_mut(), &opts)?;
+            let out = optimize::optimize(&set, b.as_mut(), &opts).explained()?;
             rows.push(Row {
-                backend: kind
-                    .to_possible_value()
-                    .expect("named")
-                    .get_name()
-                    .to_string(),
+                backend: kind.name().to_string(),
                 device: b.name(),
                 n,
-                potential: a.potential,
-                alpha: a.alpha,
+                potential: pot.kind,
+                alpha: pot.alpha,
                 pairs_per_second: (n as f64) * (n as f64 - 1.0) / 2.0 / per_eval,
                 seconds_per_eval: per_eval,
                 timer,
@@ -133,13 +129,11 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             });
         }
         if a.minimum {
-            let set = generate::lp(20, 0).map_err(anyhow::Error::msg)?;
-            let pot = Potential::new(a.potential, Some(a.alpha), None, set.len())
-                .map_err(anyhow::Error::msg)?;
-            if let Ok(mut b) = backend::make_on(kind, pot, a.adapter.as_deref()) {
-                let out = optimize::optimize(&set, b.as_mut(), &Options::default())?;
-                let (energy, _) =
-                    backend::reference::energy_and_min_distance(&pot, &out.points.points);
+            let set = generate::lp(20, 0).explained()?;
+            let pot = a.potential.build(set.len())?;
+            if let Ok(mut b) = a.adapter.build(kind, pot) {
+                let out = optimize::optimize(&set, b.as_mut(), &Options::default()).explained()?;
+                let (energy, _) = energy_and_min_distance(&pot, &out.points.points);
                 minima.push(Minimum {
                     backend: b.name(),
                     n: set.len(),
@@ -154,21 +148,27 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     if a.json {
         println!(
             "{}",
-            serde_json::to_string_pretty(&serde_json::json!({"results": rows, "minimum": minima}))?
+            report::json(&serde_json::json!({"results": rows, "minimum": minima}))
         );
         return Ok(());
     }
-    println!(
-        "{:<40} {:>8} {:>12} {:>12} {:>10} {:>12}",
-        "backend", "N", "pairs/s", "s/eval", "timer", "s/GD step"
-    );
+    let mut t = Table::new(["backend", "N", "pairs/s", "s/eval", "timer", "s/GD step"]);
     for r in &rows {
-        println!(
-            "{:<40} {:>8} {:>12.3e} {:>12.4e} {:>10} {:>12.4e}",
-            r.device, r.n, r.pairs_per_second, r.seconds_per_eval, r.timer, r.seconds_per_gd_step
-        );
+        t.row([
+            r.device.clone(),
+            r.n.to_string(),
+            format!("{:.3e}", r.pairs_per_second),
+            format!("{:.4e}", r.seconds_per_eval),
+            r.timer.to_string(),
+            format!("{:.4e}", r.seconds_per_gd_step),
+        ]);
     }
-    println!("pairs/s counts the N(N−1)/2 distinct pairs of one energy + gradient evaluation; {} α = {}.", a.potential, a.alpha);
+    print!("{}", t.render());
+    let pot = a.potential.build(2)?;
+    println!(
+        "pairs/s counts the N(N−1)/2 distinct pairs of one energy + gradient evaluation; {} α = {}.",
+        pot.kind, pot.alpha
+    );
     for m in &minima {
         println!(
             "time to minimum, LP(20,0) N = {}: {} {:.3} s, {} steps, {} evaluations, E = {:.12e}",

@@ -2,6 +2,7 @@
 
 use clap::Args;
 use unisphere::backend::gpu;
+use unisphere::report;
 
 #[derive(Args, Debug)]
 pub struct DevicesArgs {
@@ -10,12 +11,9 @@ pub struct DevicesArgs {
 }
 
 pub fn run(a: DevicesArgs) -> anyhow::Result<()> {
-    let list = gpu::list_adapters();
+    let list = gpu::list_adapters(&super::args::gpu_options(None));
     if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&serde_json::json!({ "adapters": list }))?
-        );
+        println!("{}", report::json(&serde_json::json!({ "adapters": list })));
         return Ok(());
     }
     if list.is_empty() {

@@ -1,13 +1,15 @@
+use super::args::Explain;
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
+use unisphere::report::Table;
 use unisphere::{generate, PointSet};
 
 #[derive(Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
 pub struct GenerateArgs {
     #[command(subcommand)]
-    pub method: Option<Method>,
+    pub generator: Option<Generator>,
     /// List the sizes each exact family (lp, pcs, healpix, ieap) can make near N, and exit.
     #[arg(long, value_name = "N")]
     pub list: Option<usize>,
@@ -25,8 +27,9 @@ pub struct Output {
     pub output: Option<PathBuf>,
 }
 
+/// The point-set families.
 #[derive(Subcommand, Debug)]
-pub enum Method {
+pub enum Generator {
     /// Icosadeltahedral lattice points LP(m,n): N = 10(m²+mn+n²)+2, exactly 12 five-fold
     /// defects at the icosahedron vertices. The paper's best starting point for optimization.
     Lp {
@@ -95,12 +98,11 @@ pub enum Method {
     },
 }
 
-impl Method {
+impl Generator {
     /// Builds the point set and describes what was made.
     pub fn build(&self) -> anyhow::Result<(PointSet, String, Output)> {
-        let e = anyhow::Error::msg;
         Ok(match self {
-            Method::Lp { m, n, count, out } => {
+            Generator::Lp { m, n, count, out } => {
                 let (m, n) = match (count, m) {
                     (Some(k), _) => {
                         let (m, n) = generate::lp_nearest(*k);
@@ -114,41 +116,41 @@ impl Method {
                     (None, None) => anyhow::bail!("lp needs --m (and --n) or --count"),
                 };
                 (
-                    generate::lp(m, n).map_err(e)?,
+                    generate::lp(m, n).explained()?,
                     format!("LP({m},{n})"),
                     out.clone(),
                 )
             }
-            Method::Pcs { n, out } => (
-                generate::pcs(*n).map_err(e)?,
+            Generator::Pcs { n, out } => (
+                generate::pcs(*n).explained()?,
                 format!("PCS(n={n})"),
                 out.clone(),
             ),
-            Method::Healpix { nside, nested, out } => {
+            Generator::Healpix { nside, nested, out } => {
                 let order = if *nested { "nested" } else { "ring" };
                 (
-                    generate::healpix(*nside, *nested).map_err(e)?,
+                    generate::healpix(*nside, *nested).explained()?,
                     format!("HEALPix(nside={nside}, {order})"),
                     out.clone(),
                 )
             }
-            Method::Ieap { res, out } => (
-                generate::ieap(*res).map_err(e)?,
+            Generator::Ieap { res, out } => (
+                generate::ieap(*res).explained()?,
                 format!("IEAP(n={res})"),
                 out.clone(),
             ),
-            Method::Spiral { count, out } => (
-                generate::spiral(*count).map_err(e)?,
+            Generator::Spiral { count, out } => (
+                generate::spiral(*count).explained()?,
                 "spiral".into(),
                 out.clone(),
             ),
-            Method::Fibonacci { count, out } => (
-                generate::fibonacci(*count).map_err(e)?,
+            Generator::Fibonacci { count, out } => (
+                generate::fibonacci(*count).explained()?,
                 "fibonacci".into(),
                 out.clone(),
             ),
-            Method::Random { count, seed, out } => (
-                generate::random(*count, *seed).map_err(e)?,
+            Generator::Random { count, seed, out } => (
+                generate::random(*count, *seed).explained()?,
                 format!("random(seed={seed})"),
                 out.clone(),
             ),
@@ -162,23 +164,22 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<()> {
         if args.json {
             println!(
                 "{}",
-                serde_json::to_string_pretty(
-                    &serde_json::json!({"target": target, "candidates": c})
-                )?
+                unisphere::report::json(&serde_json::json!({"target": target, "candidates": c}))
             );
         } else {
-            println!("{:<8} {:>10}  parameters", "method", "N");
+            let mut t = Table::new(["method", "N", "parameters"]);
             for x in c {
-                println!("{:<8} {:>10}  {}", x.method, x.n, x.params);
+                t.row([x.method.to_string(), x.n.to_string(), x.params]);
             }
+            print!("{}", t.render());
             println!("spiral, fibonacci and random make any N (--count).");
         }
         return Ok(());
     }
-    let method = args
-        .method
+    let generator = args
+        .generator
         .context("name a method (lp, pcs, healpix, ieap, spiral, fibonacci, random) or use --list N; see `unisphere generate --help`")?;
-    let (set, what, out) = method.build()?;
+    let (set, what, out) = generator.build()?;
     match &out.output {
         Some(path) => {
             set.write(path)?;

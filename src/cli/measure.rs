@@ -1,11 +1,11 @@
 //! `measure`: every uniformity measure of the paper, as a table or JSON.
 
-use super::optimize::read_points;
+use super::args::{read_points, Explain, PotentialArgs};
 use clap::Args;
 use std::path::PathBuf;
 use unisphere::measure::{self, distances, Options};
 use unisphere::points::write_atomic;
-use unisphere::potential::{Kind, Potential};
+use unisphere::report::{self, key_values};
 
 #[derive(Args, Debug)]
 pub struct MeasureArgs {
@@ -38,13 +38,9 @@ pub struct MeasureArgs {
     /// Also the Riesz s-energy Σ r^−s.
     #[arg(long, value_name = "S")]
     pub riesz: Option<f64>,
-    /// Also the energy of this potential (with --alpha, --r0).
-    #[arg(long, short = 'p', value_enum)]
-    pub potential: Option<Kind>,
-    #[arg(long, short = 'a', allow_negative_numbers = true)]
-    pub alpha: Option<f64>,
-    #[arg(long, allow_negative_numbers = true)]
-    pub r0: Option<f64>,
+    /// Also the energy of this potential (-p with --alpha, --r0).
+    #[command(flatten)]
+    pub potential: PotentialArgs,
     /// Compute the all-pairs energies (Coulomb, log, …) even above N = 20000 (O(N²)).
     #[arg(long, conflicts_with = "no_energies")]
     pub energies: bool,
@@ -55,10 +51,7 @@ pub struct MeasureArgs {
 
 pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     let set = read_points(&a.input)?;
-    let potential = match a.potential {
-        Some(k) => Some(Potential::new(k, a.alpha, a.r0, set.len()).map_err(anyhow::Error::msg)?),
-        None => None,
-    };
+    let potential = a.potential.build_if_given(set.len())?;
     anyhow::ensure!(a.bins >= 1, "--bins must be ≥ 1");
     if let Some(s) = a.riesz {
         anyhow::ensure!(
@@ -82,77 +75,93 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         riesz: a.riesz,
         potential,
     };
-    let report = measure::measure(&set, &opts)?;
+    let report = measure::measure(&set, &opts).explained()?;
     if let Some(path) = &a.hist {
         let h = distances::histograms(&set.points, a.bins);
         write_atomic(path, |w| h.write_csv(w))
             .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        println!("{}", report::json(&report));
         return Ok(());
     }
+    print!("{}", table(&report));
+    Ok(())
+}
+
+/// The report for people: one line a measure.
+fn table(report: &measure::Report) -> String {
     let f = &report.first_peak;
     let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
     let energy = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.12e}"));
-    println!("points                 {}", report.n);
-    println!(
-        "first peak             {} ordered pairs (the 6(N−2) smallest)",
-        f.count
-    );
-    println!(
-        "  mean / min / max     {:.12} / {:.12} / {:.12}",
-        f.mean, f.min, f.max
-    );
-    println!("  mean − min           {:.6e}", f.mean_minus_min);
-    println!(
-        "  STD, STD/mean        {:.6e}, {:.6e}",
-        f.std, f.std_over_mean
-    );
-    println!(
-        "separation ν = {:<8} R = {}, alt = {}",
-        report.separation.nu,
-        opt(report.separation.r),
-        opt(report.separation.alt)
-    );
-    let counts: Vec<String> = report
-        .voronoi
+    let mut rows: Vec<(&str, String)> = vec![
+        ("points", report.n.to_string()),
+        (
+            "first peak",
+            format!("{} ordered pairs (the 6(N−2) smallest)", f.count),
+        ),
+        (
+            "  mean / min / max",
+            format!("{:.12} / {:.12} / {:.12}", f.mean, f.min, f.max),
+        ),
+        ("  mean − min", format!("{:.6e}", f.mean_minus_min)),
+        (
+            "  STD, STD/mean",
+            format!("{:.6e}, {:.6e}", f.std, f.std_over_mean),
+        ),
+        (
+            "separation R",
+            format!(
+                "ν = {}: R = {}, alt = {}",
+                report.separation.nu,
+                opt(report.separation.r),
+                opt(report.separation.alt)
+            ),
+        ),
+    ];
+    let v = &report.voronoi;
+    let counts: Vec<String> = v
         .counts
         .iter()
-        .map(|(k, v)| format!("V{k} = {v}"))
+        .map(|(k, c)| format!("V{k} = {c}"))
         .collect();
-    println!("Voronoi neighbours     {}", counts.join(", "));
-    println!(
-        "  defects (k ≠ 6)      {}   Σ(6−k)V_k = {}",
-        report.voronoi.defects, report.voronoi.euler_sum
-    );
-    for (k, t) in &report.voronoi.first_peak_types {
-        println!(
-            "  first peak {k:<14} {} pairs, mean {}",
-            t.count,
-            opt(t.mean)
-        );
-    }
+    rows.push(("Voronoi neighbours", counts.join(", ")));
+    rows.push((
+        "  defects (k ≠ 6)",
+        format!("{}   Σ(6−k)V_k = {}", v.defect_count, v.euler_sum),
+    ));
+    let types: Vec<String> = v
+        .first_peak_types
+        .iter()
+        .map(|(k, t)| format!("{k} {} pairs, mean {}", t.count, opt(t.mean)))
+        .collect();
+    rows.push(("  first peak by type", types.join("; ")));
     let e = &report.energy;
-    println!("energy: coulomb        {}", energy(e.coulomb));
-    println!("        log            {}", energy(e.log));
-    println!("        harmonic       {:.12e}", e.harmonic);
-    if let (Some(s), Some(v)) = (e.riesz_s, e.riesz) {
-        println!("        riesz s = {s:<6} {v:.12e}");
+    rows.push(("energy: coulomb", energy(e.coulomb)));
+    rows.push(("        log", energy(e.log)));
+    rows.push(("        harmonic", format!("{:.12e}", e.harmonic)));
+    if let (Some(s), Some(val)) = (e.riesz_s, e.riesz) {
+        rows.push(("        riesz", format!("s = {s}: {val:.12e}")));
     }
-    if let (Some(name), Some(v)) = (&e.potential_name, e.potential) {
-        println!("        {name:<14} {v:.12e}");
+    if let (Some(name), Some(val)) = (&e.potential_name, e.potential) {
+        rows.push(("        potential", format!("{name}: {val:.12e}")));
     }
     if e.coulomb.is_none() {
-        println!(
-            "        (all-pairs energies skipped above N = {}; add --energies)",
-            measure::AUTO_ENERGY_MAX_N
-        );
+        rows.push((
+            "",
+            format!(
+                "(all-pairs energies skipped above N = {}; add --energies)",
+                measure::AUTO_ENERGY_MAX_N
+            ),
+        ));
     }
-    println!(
-        "min distance           {:.12}  (Tammes angle {:.8}°)",
-        e.min_distance, e.min_angle_deg
-    );
+    rows.push((
+        "min distance",
+        format!(
+            "{:.12}  (Tammes angle {:.8}°)",
+            e.min_distance, e.min_angle_deg
+        ),
+    ));
     if let Some(sf) = &report.structure_factor {
         let show: Vec<String> =
             sf.s.iter()
@@ -160,18 +169,24 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
                 .enumerate()
                 .map(|(l, s)| format!("S({l}) = {s:.4}"))
                 .collect();
-        println!(
-            "structure factor       {} … (ℓ ≤ {}; --json for all)",
-            show.join(", "),
-            sf.l.len() - 1
-        );
+        rows.push((
+            "structure factor",
+            format!(
+                "{} … (ℓ ≤ {}; --json for all)",
+                show.join(", "),
+                sf.l.len() - 1
+            ),
+        ));
     }
     if let Some(cv) = &report.cap_variance {
-        println!(
-            "cap variance           {} angles, {} centres (--json for the curves)",
-            cv.theta.len(),
-            cv.centres
-        );
+        rows.push((
+            "cap variance",
+            format!(
+                "{} angles, {} centres (--json for the curves)",
+                cv.theta.len(),
+                cv.centres
+            ),
+        ));
     }
-    Ok(())
+    key_values(&rows)
 }

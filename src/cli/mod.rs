@@ -1,11 +1,13 @@
 //! Subcommands. Exit codes: 0 success, 1 an error in the input or the run (the message says
 //! what, where and how to fix it), 2 a usage error caught by the argument parser.
 
+mod args;
 mod bench;
 mod devices;
 mod generate;
 mod measure;
 mod optimize;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
@@ -48,7 +50,7 @@ pub enum Command {
     Devices(devices::DevicesArgs),
 }
 
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+pub fn execute(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Optimize(a) => optimize::run_optimize(a),

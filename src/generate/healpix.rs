@@ -2,6 +2,7 @@
 //! NESTED. The formulas are those of the HEALPix C++ library (`pix2loc`), so the centres
 //! equal healpy's `pix2vec(nside, range(npix))`.
 
+use crate::error::GenerateError;
 use crate::points::PointSet;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -10,19 +11,25 @@ pub fn healpix_count(nside: u32) -> usize {
     12 * (nside as usize) * (nside as usize)
 }
 
-pub fn healpix(nside: u32, nested: bool) -> Result<PointSet, String> {
+pub fn healpix(nside: u32, nested: bool) -> Result<PointSet, GenerateError> {
     if nside < 1 {
-        return Err("HEALPix needs nside ≥ 1".into());
+        return Err(GenerateError::TooSmall {
+            family: "HEALPix",
+            param: "nside",
+            min: 1,
+            got: 0,
+        });
     }
     if nested && !nside.is_power_of_two() {
-        return Err(format!(
-            "NESTED ordering needs nside to be a power of 2, got {nside}"
-        ));
+        return Err(GenerateError::NestedNside(nside));
     }
     if nside > 1 << 13 {
-        return Err(format!(
-            "nside {nside} is too large (at most 8192: 805 M points)"
-        ));
+        return Err(GenerateError::TooLarge {
+            family: "HEALPix (805 M points)",
+            param: "nside",
+            max: 1 << 13,
+            got: nside as usize,
+        });
     }
     let npix = healpix_count(nside) as u64;
     let points = (0..npix)

@@ -13,6 +13,7 @@
 //! Both steps have closed forms, and their Jacobian is constant (tested numerically).
 
 use super::icosahedron::{vertex_key, Icosahedron, VertexKey};
+use crate::error::GenerateError;
 use crate::points::PointSet;
 use glam::{DVec2, DVec3};
 use std::collections::BTreeMap;
@@ -94,12 +95,22 @@ fn sixth_map(t: f64, v: f64) -> (f64, f64) {
 }
 
 /// IEAP at resolution n ≥ 1.
-pub fn ieap(n: u32) -> Result<PointSet, String> {
+pub fn ieap(n: u32) -> Result<PointSet, GenerateError> {
     if n < 1 {
-        return Err("IEAP needs resolution n ≥ 1".into());
+        return Err(GenerateError::TooSmall {
+            family: "IEAP",
+            param: "resolution n",
+            min: 1,
+            got: 0,
+        });
     }
     if n > 4096 {
-        return Err(format!("IEAP resolution {n} is too large (at most 4096)"));
+        return Err(GenerateError::TooLarge {
+            family: "IEAP",
+            param: "resolution n",
+            max: 4096,
+            got: n as usize,
+        });
     }
     let nu = 2 * n as i64 - 1;
     let ico = Icosahedron::new();

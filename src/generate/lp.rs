@@ -3,6 +3,7 @@
 //! mapped onto each icosahedron face and projected centrally onto the sphere.
 
 use super::icosahedron::{vertex_key, Icosahedron, VertexKey};
+use crate::error::GenerateError;
 use crate::points::PointSet;
 use glam::DVec3;
 use std::collections::BTreeSet;
@@ -14,11 +15,9 @@ pub fn lp_count(m: u32, n: u32) -> usize {
 }
 
 /// Lattice points LP(m, n), m ≥ n ≥ 0, m ≥ 1.
-pub fn lp(m: u32, n: u32) -> Result<PointSet, String> {
+pub fn lp(m: u32, n: u32) -> Result<PointSet, GenerateError> {
     if m < 1 || n > m {
-        return Err(format!(
-            "LP(m, n) needs m ≥ 1 and 0 ≤ n ≤ m, got m = {m}, n = {n}"
-        ));
+        return Err(GenerateError::Lp { m, n });
     }
     let (mi, ni) = (m as i64, n as i64);
     let d = mi * mi + mi * ni + ni * ni;

@@ -2,13 +2,19 @@
 //! latitudes φ_j = π(j/n − 1/2), j = 1…n−1 (no poles), n_j = ⌊1/2 + √3 n cos φ_j⌋ points
 //! at θ_k = 2πk/n_j, odd j shifted by π/n_j.
 
+use crate::error::GenerateError;
 use crate::points::PointSet;
 use glam::DVec3;
 use std::f64::consts::PI;
 
-pub fn pcs(n: u32) -> Result<PointSet, String> {
+pub fn pcs(n: u32) -> Result<PointSet, GenerateError> {
     if n < 2 {
-        return Err(format!("PCS needs n ≥ 2, got {n}"));
+        return Err(GenerateError::TooSmall {
+            family: "PCS",
+            param: "n",
+            min: 2,
+            got: n as usize,
+        });
     }
     let mut points = Vec::new();
     for j in 1..n {

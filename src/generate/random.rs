@@ -1,13 +1,19 @@
 //! Points uniform on the sphere: normalized standard-normal vectors from a seeded ChaCha RNG.
 
+use crate::error::GenerateError;
 use crate::points::PointSet;
 use glam::DVec3;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 
-pub fn random(count: usize, seed: u64) -> Result<PointSet, String> {
+pub fn random(count: usize, seed: u64) -> Result<PointSet, GenerateError> {
     if count < 1 {
-        return Err("random needs at least 1 point".into());
+        return Err(GenerateError::TooSmall {
+            family: "random",
+            param: "the point count",
+            min: 1,
+            got: count,
+        });
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut points = Vec::with_capacity(count);

@@ -2,6 +2,7 @@
 //! our stand-in for Mathematica's SpherePoints, whose algorithm is not published.
 //! `fibonacci` is the golden-angle lattice.
 
+use crate::error::GenerateError;
 use crate::points::PointSet;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -12,9 +13,14 @@ fn from_z_phi(z: f64, phi: f64) -> DVec3 {
 }
 
 /// h_k = −1 + 2(k−1)/(N−1), φ_k = φ_{k−1} + 3.6/√N /√(1 − h_k²), φ_1 = φ_N = 0.
-pub fn spiral(count: usize) -> Result<PointSet, String> {
+pub fn spiral(count: usize) -> Result<PointSet, GenerateError> {
     if count < 2 {
-        return Err(format!("spiral needs at least 2 points, got {count}"));
+        return Err(GenerateError::TooSmall {
+            family: "spiral",
+            param: "the point count",
+            min: 2,
+            got: count,
+        });
     }
     let n = count as f64;
     let mut phi = 0.0f64;
@@ -33,9 +39,14 @@ pub fn spiral(count: usize) -> Result<PointSet, String> {
 }
 
 /// z_k = 1 − (2k+1)/N, φ_k = 2πk/ϕ² (the golden angle).
-pub fn fibonacci(count: usize) -> Result<PointSet, String> {
+pub fn fibonacci(count: usize) -> Result<PointSet, GenerateError> {
     if count < 1 {
-        return Err("fibonacci needs at least 1 point".into());
+        return Err(GenerateError::TooSmall {
+            family: "fibonacci",
+            param: "the point count",
+            min: 1,
+            got: count,
+        });
     }
     let golden_angle = PI * (3.0 - 5f64.sqrt());
     let points = (0..count)

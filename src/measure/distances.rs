@@ -1,7 +1,7 @@
 //! Pair distances: the exact k smallest (cell-grid neighbour search, no N² memory), the
 //! first peak of g(r) and the separation ratio R, and all-pairs histograms.
 
-use crate::backend::KahanSum;
+use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -118,7 +118,7 @@ pub fn first_peak(sorted: &[(f64, u32, u32)], n: usize) -> FirstPeak {
     let k = 3 * (n - 2);
     let peak = &sorted[..k];
     // Compensated: the mean must be exact enough for mean − min ≈ 1e-16 on LP sets.
-    let mean = peak.iter().map(|p| p.0).sum::<KahanSum>().value() / k as f64;
+    let mean = peak.iter().map(|p| p.0).sum::<NeumaierSum>().value() / k as f64;
     let var = peak
         .iter()
         .map(|&(d, _, _)| (d - mean) * (d - mean))

@@ -1,8 +1,10 @@
 //! Energies of a point set (sums over unordered pairs i < j, in f64 with compensated sums):
 //! Coulomb Σ 1/r, logarithmic Σ log(1/r), harmonic Σ r², Riesz Σ r^−s and any V1–V4.
+//! Every optimizer result is verified with [`energy_and_min_distance`], whichever backend
+//! produced it.
 
-use crate::backend::KahanSum;
 use crate::potential::Potential;
+use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -27,37 +29,49 @@ pub fn harmonic(pts: &[DVec3]) -> f64 {
     n * n - s.length_squared()
 }
 
+/// K sums Σ_{i<j} f(r_ij)[k] (compensated, rows in parallel) and the smallest distance.
+fn all_pairs<const K: usize>(pts: &[DVec3], f: impl Fn(f64) -> [f64; K] + Sync) -> ([f64; K], f64) {
+    let rows: Vec<([f64; K], f64)> = (0..pts.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut k = [NeumaierSum::default(); K];
+            let mut dmin = f64::INFINITY;
+            for &xj in &pts[i + 1..] {
+                let r = pts[i].distance(xj);
+                dmin = dmin.min(r);
+                for (s, v) in k.iter_mut().zip(f(r)) {
+                    s.add(v);
+                }
+            }
+            (k.map(|v| v.value()), dmin)
+        })
+        .collect();
+    let dmin = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
+    let totals = std::array::from_fn(|c| rows.iter().map(|r| r.0[c]).sum::<NeumaierSum>().value());
+    (totals, dmin)
+}
+
+/// Σ_{i<j} V(r_ij) of `pot` and the smallest distance.
+pub fn energy_and_min_distance(pot: &Potential, pts: &[DVec3]) -> (f64, f64) {
+    let pair = pot.pair();
+    let ([e], dmin) = all_pairs(pts, |r| [pair.value(r)]);
+    (e, dmin)
+}
+
 /// Coulomb, log, Riesz-s and `pot` energies in one all-pairs pass.
 pub fn pair_energies(
     pts: &[DVec3],
     riesz: Option<f64>,
     pot: Option<&Potential>,
 ) -> (f64, f64, Option<f64>, Option<f64>) {
-    let n = pts.len();
     let pair = pot.map(Potential::pair);
-    let sums = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let mut k = [KahanSum::default(); 4];
-            for &xj in &pts[i + 1..] {
-                let r = pts[i].distance(xj);
-                k[0].add(1.0 / r);
-                k[1].add(-r.ln());
-                if let Some(s) = riesz {
-                    k[2].add(r.powf(-s));
-                }
-                if let Some(p) = &pair {
-                    k[3].add(p.value(r));
-                }
-            }
-            k.map(|v| v.value())
-        })
-        .collect::<Vec<_>>();
-    let total = |c: usize| sums.iter().map(|s| s[c]).sum::<KahanSum>().value();
-    (
-        total(0),
-        total(1),
-        riesz.map(|_| total(2)),
-        pot.map(|_| total(3)),
-    )
+    let ([c, l, r, p], _) = all_pairs(pts, |r| {
+        [
+            1.0 / r,
+            -r.ln(),
+            riesz.map_or(0.0, |s| r.powf(-s)),
+            pair.as_ref().map_or(0.0, |p| p.value(r)),
+        ]
+    });
+    (c, l, riesz.map(|_| r), pot.map(|_| p))
 }

@@ -7,6 +7,7 @@ pub mod energy;
 pub mod structure;
 pub mod voronoi;
 
+use crate::error::{Error, Result};
 use crate::potential::Potential;
 use crate::PointSet;
 use std::collections::BTreeMap;
@@ -53,8 +54,9 @@ pub struct TypeStats {
 pub struct VoronoiReport {
     pub counts: BTreeMap<usize, usize>,
     /// Number of points with k ≠ 6 neighbours.
-    pub defects: usize,
-    pub defect_indices: Vec<usize>,
+    pub defect_count: usize,
+    /// Their indices.
+    pub defects: Vec<usize>,
     pub euler_sum: i64,
     /// First-peak pairs by the kinds of their ends (ordered pairs, like the peak's count).
     pub first_peak_types: BTreeMap<&'static str, TypeStats>,
@@ -92,13 +94,16 @@ pub struct Report {
     pub cap_variance: Option<structure::CapVariance>,
 }
 
-pub fn measure(set: &PointSet, o: &Options) -> anyhow::Result<Report> {
+pub fn measure(set: &PointSet, o: &Options) -> Result<Report> {
     let pts = &set.points;
     let n = pts.len();
-    anyhow::ensure!(
-        n >= 4,
-        "measures need at least 4 points (the first peak has 6(N−2) pairs), got {n}"
-    );
+    if n < 4 {
+        return Err(Error::TooFewPoints {
+            what: "the measures (the first peak has 6(N−2) pairs)",
+            min: 4,
+            got: n,
+        });
+    }
     let sorted = distances::smallest_pairs(pts, distances::pairs_needed(n, o.nu));
     let first_peak = distances::first_peak(&sorted, n);
     let separation = distances::separation(&sorted, n, o.nu);
@@ -188,8 +193,8 @@ pub fn measure(set: &PointSet, o: &Options) -> anyhow::Result<Report> {
         separation,
         voronoi: VoronoiReport {
             counts: vor.counts,
-            defects: vor.defects.len(),
-            defect_indices: vor.defects,
+            defect_count: vor.defects.len(),
+            defects: vor.defects,
             euler_sum: vor.euler_sum,
             first_peak_types,
             first_peak_hist,

@@ -8,6 +8,7 @@
 //! are Delaunay and floating point picks one at random. Such ties are settled the same way
 //! every time: the shorter diagonal is kept (the one a hexagonal lattice has).
 
+use crate::error::{Error, Result};
 use glam::{DQuat, DVec3};
 use std::collections::BTreeMap;
 
@@ -26,9 +27,15 @@ pub struct Voronoi {
 /// Relative size below which four points count as co-circular.
 const COCIRCULAR: f64 = 1e-10;
 
-pub fn voronoi(pts: &[DVec3]) -> anyhow::Result<Voronoi> {
+pub fn voronoi(pts: &[DVec3]) -> Result<Voronoi> {
     let n = pts.len();
-    anyhow::ensure!(n >= 4, "Voronoi neighbours need at least 4 points, got {n}");
+    if n < 4 {
+        return Err(Error::TooFewPoints {
+            what: "Voronoi neighbours",
+            min: 4,
+            got: n,
+        });
+    }
     let pole = pts[0];
     let rot = DQuat::from_rotation_arc(pole, DVec3::Z);
     let planar: Vec<delaunator::Point> = pts[1..]
@@ -43,10 +50,9 @@ pub fn voronoi(pts: &[DVec3]) -> anyhow::Result<Voronoi> {
         })
         .collect();
     let t = delaunator::triangulate(&planar);
-    anyhow::ensure!(
-        !t.triangles.is_empty() && t.triangles.len() / 3 == 2 * n - 4 - t.hull.len(),
-        "the triangulation failed (are the points distinct and not all on one circle?)"
-    );
+    if t.triangles.is_empty() || t.triangles.len() / 3 != 2 * n - 4 - t.hull.len() {
+        return Err(Error::Triangulation);
+    }
     let id = |k: usize| k + 1; // planar index → point index
     let mut degree = vec![0usize; n];
     for e in 0..t.triangles.len() {

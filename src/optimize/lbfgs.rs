@@ -7,10 +7,11 @@
 //! 0.8·|φ'(0)| — so f32 backends keep converging on their (accurate) gradients. Steps are
 //! capped so no point moves more than half the typical spacing.
 
-use super::gd::max_norm;
-use super::{project_tangent, Options, Outcome, Run, StopReason};
+use super::{Evaluator, Options, Outcome, StopReason};
+use crate::error::Result;
 use crate::points::PointSet;
 use crate::potential::default_r0;
+use crate::sphere::{max_norm, project_tangent};
 use std::collections::VecDeque;
 
 const HISTORY: usize = 8;
@@ -40,12 +41,12 @@ fn unit(y: &[f64], x: &mut [f64], len: &mut [f64]) {
 
 /// Evaluates f and ∇_y f at y; returns (energy, relative tangential gradient).
 fn eval(
-    run: &mut Run,
+    run: &mut Evaluator,
     y: &[f64],
     x: &mut [f64],
     len: &mut [f64],
     g: &mut [f64],
-) -> anyhow::Result<(f64, f64)> {
+) -> Result<(f64, f64)> {
     unit(y, x, len);
     let e = run.eval(x, g)?;
     let rel = project_tangent(x, g);
@@ -57,7 +58,7 @@ fn eval(
     Ok((e, rel))
 }
 
-pub(super) fn run(start: &PointSet, mut run: Run, opts: &Options) -> anyhow::Result<Outcome> {
+pub(super) fn minimize(start: &PointSet, mut run: Evaluator, opts: &Options) -> Result<Outcome> {
     let n = start.len();
     let dim = 3 * n;
     let spacing = default_r0(n);

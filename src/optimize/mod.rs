@@ -7,15 +7,16 @@
 //! "pressure" that pushes every point outward at equilibrium), falls below `gtol`; after
 //! `max_steps`; or when the energy stops decreasing within the backend's precision.
 
-pub mod gd;
+mod gd;
 mod lbfgs;
 
-use crate::backend::Backend;
+use crate::backend::{engine::checked_eval, Backend};
+use crate::error::{Error, Result, Setting};
 use crate::points::PointSet;
-use glam::DVec3;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// Limited-memory BFGS: the same minima in far fewer evaluations (default).
@@ -38,8 +39,10 @@ pub struct Options {
     pub max_steps: usize,
     /// Stop when max_i |∇_t E_i| / mean_i |∇E_i| ≤ gtol.
     pub gtol: f64,
-    /// Show a progress bar on stderr once a run takes longer than a second.
-    pub progress: bool,
+    /// Best of this many runs: the given start, then `restarts − 1` uniformly random starts
+    /// with seeds `seed`, `seed + 1`, …
+    pub restarts: usize,
+    pub seed: u64,
 }
 
 impl Default for Options {
@@ -48,10 +51,20 @@ impl Default for Options {
             method: Method::Lbfgs,
             max_steps: 10_000,
             gtol: DEFAULT_GTOL,
-            progress: false,
+            restarts: 1,
+            seed: 1,
         }
     }
 }
+
+/// Sees every step of a run as it happens (the CLI draws a progress bar from it).
+pub trait Observer {
+    /// After the start evaluation (step 0) and after every accepted step.
+    fn on_step(&mut self, _row: &TraceRow) {}
+}
+
+/// Observes nothing.
+impl Observer for () {}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -96,114 +109,54 @@ pub struct Outcome {
     pub steps: usize,
     pub evaluations: usize,
     pub reason: StopReason,
+    /// Seconds of the whole call, restarts included.
     pub seconds: f64,
+    /// The trace of the run that gave `points`.
     pub trace: Vec<TraceRow>,
 }
 
-/// Tangential part of the gradient at unit points `x`, in place; returns the relative
-/// gradient max_i |g_t,i| / mean_i |g_i|.
-pub fn project_tangent(x: &[f64], g: &mut [f64]) -> f64 {
-    let (mut max_t, mut sum) = (0.0f64, 0.0f64);
-    for (xi, gi) in x.chunks_exact(3).zip(g.chunks_exact_mut(3)) {
-        let (p, v) = (DVec3::from_slice(xi), DVec3::from_slice(gi));
-        sum += v.length();
-        let t = v - v.dot(p) * p;
-        max_t = max_t.max(t.length());
-        gi.copy_from_slice(&t.to_array());
-    }
-    let mean = sum / (x.len() / 3).max(1) as f64;
-    if mean > 0.0 {
-        max_t / mean
-    } else {
-        0.0
-    }
-}
-
-/// Normalizes every point of a flat array in place.
-pub fn normalize(x: &mut [f64]) {
-    for p in x.chunks_exact_mut(3) {
-        let v = DVec3::from_slice(p).normalize();
-        p.copy_from_slice(&v.to_array());
-    }
-}
-
-/// A backend and the bookkeeping of one optimization.
-pub(crate) struct Run<'a> {
+/// What one optimization evaluates with: a backend and the bookkeeping of the run.
+pub(crate) struct Evaluator<'a> {
     pub backend: &'a mut dyn Backend,
-    pub tracker: Tracker,
+    pub tracker: Tracker<'a>,
 }
 
-impl Run<'_> {
-    pub fn eval(&mut self, x: &[f64], g: &mut [f64]) -> anyhow::Result<f64> {
+impl Evaluator<'_> {
+    pub fn eval(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64> {
         self.tracker.evaluations += 1;
         checked_eval(self.backend, x, g)
     }
 }
 
-/// One evaluation, with a clear error when the energy is not finite.
-pub(crate) fn checked_eval(
-    backend: &mut dyn Backend,
-    x: &[f64],
-    g: &mut [f64],
-) -> anyhow::Result<f64> {
-    let e = backend.energy_grad(x, g)?;
-    anyhow::ensure!(
-        e.is_finite(),
-        "the energy is not finite ({e}): two points coincide or the potential overflows"
-    );
-    Ok(e)
-}
-
-/// Evaluation counting, tracing and the progress bar, shared by both methods.
-pub(crate) struct Tracker {
+/// Evaluation counting and tracing, shared by both methods; every row goes to the observer.
+pub(crate) struct Tracker<'a> {
     pub evaluations: usize,
     pub trace: Vec<TraceRow>,
     start: Instant,
-    bar: Option<indicatif::ProgressBar>,
-    progress: bool,
-    max_steps: usize,
+    observer: &'a mut dyn Observer,
 }
 
-impl Tracker {
-    fn new(opts: &Options) -> Tracker {
+impl<'a> Tracker<'a> {
+    fn new(observer: &'a mut dyn Observer) -> Tracker<'a> {
         Tracker {
             evaluations: 0,
             trace: Vec::new(),
             start: Instant::now(),
-            bar: None,
-            progress: opts.progress,
-            max_steps: opts.max_steps,
+            observer,
         }
     }
 
     pub fn record(&mut self, step: usize, energy: f64, grad: f64, step_size: f64) {
-        let seconds = self.start.elapsed().as_secs_f64();
-        self.trace.push(TraceRow {
+        let row = TraceRow {
             step,
             energy,
             grad,
             step_size,
             evaluations: self.evaluations,
-            seconds,
-        });
-        if self.progress && self.bar.is_none() && self.start.elapsed() > Duration::from_secs(1) {
-            let bar = indicatif::ProgressBar::with_draw_target(
-                Some(self.max_steps as u64),
-                indicatif::ProgressDrawTarget::stderr(),
-            );
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:30}] step {pos}/{len} {msg}",
-                )
-                .expect("valid template")
-                .progress_chars("=> "),
-            );
-            self.bar = Some(bar);
-        }
-        if let Some(bar) = &self.bar {
-            bar.set_position(step as u64);
-            bar.set_message(format!("E = {energy:.12e}  |g|rel = {grad:.2e}"));
-        }
+            seconds: self.start.elapsed().as_secs_f64(),
+        };
+        self.trace.push(row);
+        self.observer.on_step(&row);
     }
 
     fn finish(
@@ -214,9 +167,6 @@ impl Tracker {
         steps: usize,
         reason: StopReason,
     ) -> Outcome {
-        if let Some(bar) = &self.bar {
-            bar.finish_and_clear();
-        }
         Outcome {
             points: PointSet::from_flat(&points),
             energy,
@@ -230,33 +180,68 @@ impl Tracker {
     }
 }
 
-/// Minimizes the backend's energy starting from `start`.
-pub fn optimize(
+/// Minimizes the backend's energy starting from `start` (best of `opts.restarts` runs).
+pub fn optimize(start: &PointSet, backend: &mut dyn Backend, opts: &Options) -> Result<Outcome> {
+    optimize_observed(start, backend, opts, &mut ())
+}
+
+/// As [`optimize`], with every step shown to `observer`.
+pub fn optimize_observed(
     start: &PointSet,
     backend: &mut dyn Backend,
     opts: &Options,
-) -> anyhow::Result<Outcome> {
-    anyhow::ensure!(
-        start.len() >= 2,
-        "optimization needs at least 2 points, got {}",
-        start.len()
-    );
-    anyhow::ensure!(
-        opts.gtol >= 0.0 && opts.gtol.is_finite(),
-        "--gtol must be a finite number ≥ 0"
-    );
-    let run = Run {
-        backend,
-        tracker: Tracker::new(opts),
-    };
-    match opts.method {
-        Method::Gd => gd::run(start, run, opts),
-        Method::Lbfgs => lbfgs::run(start, run, opts),
+    observer: &mut dyn Observer,
+) -> Result<Outcome> {
+    if start.len() < 2 {
+        return Err(Error::TooFewPoints {
+            what: "optimization",
+            min: 2,
+            got: start.len(),
+        });
     }
+    if !(opts.gtol >= 0.0 && opts.gtol.is_finite()) {
+        return Err(Error::Setting {
+            name: Setting::Gtol,
+            rule: "must be a finite number ≥ 0",
+            value: opts.gtol.to_string(),
+        });
+    }
+    if opts.restarts < 1 {
+        return Err(Error::Setting {
+            name: Setting::Restarts,
+            rule: "must be ≥ 1",
+            value: opts.restarts.to_string(),
+        });
+    }
+    let clock = Instant::now();
+    let mut best: Option<Outcome> = None;
+    for k in 0..opts.restarts {
+        let random;
+        let s = if k == 0 {
+            start
+        } else {
+            random = crate::generate::random(start.len(), opts.seed + k as u64 - 1)?;
+            &random
+        };
+        let run = Evaluator {
+            backend: &mut *backend,
+            tracker: Tracker::new(&mut *observer),
+        };
+        let out = match opts.method {
+            Method::Gd => gd::minimize(s, run, opts)?,
+            Method::Lbfgs => lbfgs::minimize(s, run, opts)?,
+        };
+        if best.as_ref().is_none_or(|b| out.energy < b.energy) {
+            best = Some(out);
+        }
+    }
+    let mut best = best.expect("at least one run");
+    best.seconds = clock.elapsed().as_secs_f64();
+    Ok(best)
 }
 
 /// Writes `--trace` rows as CSV (atomically).
-pub fn write_trace(path: &std::path::Path, rows: &[TraceRow]) -> anyhow::Result<()> {
+pub fn write_trace(path: &std::path::Path, rows: &[TraceRow]) -> Result<()> {
     crate::points::write_atomic(path, |w| {
         writeln!(w, "step,energy,grad,step_size,evaluations,seconds")?;
         for r in rows {
@@ -268,5 +253,8 @@ pub fn write_trace(path: &std::path::Path, rows: &[TraceRow]) -> anyhow::Result<
         }
         Ok(())
     })
-    .map_err(|e| anyhow::anyhow!("{}: cannot write the trace: {e}", path.display()))
+    .map_err(|source| Error::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }

@@ -1,12 +1,14 @@
 //! Adapter and device selection, shader assembly, and waiting on the device with a timeout.
 
+use crate::error::{GpuError, Result};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// The WGSL sources, embedded at build time. `potential.wgsl` goes in front of every kernel
-/// that evaluates the potential (WGSL has no includes).
+/// The WGSL sources, embedded at build time. `potential.wgsl` and `sum.wgsl` go in front of
+/// every kernel that evaluates the potential or sums compensated (WGSL has no includes).
 pub mod wgsl {
     pub const POTENTIAL: &str = include_str!("../../../shaders/potential.wgsl");
+    pub const SUM: &str = include_str!("../../../shaders/sum.wgsl");
     pub const FORCES: &str = include_str!("../../../shaders/forces.wgsl");
     pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
     pub const STEP: &str = include_str!("../../../shaders/step.wgsl");
@@ -16,27 +18,41 @@ pub mod wgsl {
     pub fn modules() -> Vec<(&'static str, String)> {
         vec![
             ("potential", POTENTIAL.to_string()),
-            ("forces", format!("{POTENTIAL}\n{FORCES}")),
-            ("reduce", REDUCE.to_string()),
+            ("sum", SUM.to_string()),
+            ("forces", format!("{POTENTIAL}\n{SUM}\n{FORCES}")),
+            ("reduce", format!("{SUM}\n{REDUCE}")),
             ("step", STEP.to_string()),
             ("probe", format!("{POTENTIAL}\n{PROBE}")),
         ]
     }
 }
 
-/// How long one wait on the device may take before it is an error (UNISPHERE_GPU_TIMEOUT
-/// seconds, default 120): a hung driver must not hang a CI run.
-pub fn poll_timeout() -> Duration {
-    let secs = std::env::var("UNISPHERE_GPU_TIMEOUT")
-        .ok()
-        .and_then(|s| s.parse::<f64>().ok())
-        .unwrap_or(120.0);
-    Duration::from_secs_f64(secs)
+/// How the GPU is chosen and driven. The library reads no environment variables: the
+/// command line fills these from its flags and from WGPU_ADAPTER_NAME, WGPU_BACKEND,
+/// UNISPHERE_GPU_WG and UNISPHERE_GPU_TIMEOUT.
+#[derive(Clone, Debug)]
+pub struct GpuOptions {
+    /// Use the first adapter whose name contains this (case-insensitive).
+    pub adapter: Option<String>,
+    /// The graphics APIs to search.
+    pub backends: wgpu::Backends,
+    /// Invocations per workgroup of the forces and step kernels.
+    pub workgroup: u32,
+    /// How long one wait on the device may take before it is an error: a hung driver must
+    /// not hang a CI run.
+    pub timeout: Duration,
 }
 
-const NO_ADAPTER: &str = "no GPU adapter found. Install a Vulkan driver: Mesa's lavapipe runs \
-on the CPU (Debian/Ubuntu: apt-get install mesa-vulkan-drivers), or your GPU vendor's driver; \
-or use --backend cpu";
+impl Default for GpuOptions {
+    fn default() -> Self {
+        GpuOptions {
+            adapter: None,
+            backends: wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12,
+            workgroup: 64,
+            timeout: Duration::from_secs(120),
+        }
+    }
+}
 
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct AdapterReport {
@@ -56,17 +72,9 @@ pub struct AdapterReport {
     pub max_points: u64,
 }
 
-fn instance() -> wgpu::Instance {
-    // Mesa's Vulkan drivers print an error line when XDG_RUNTIME_DIR is unset (as in CI and
-    // containers); compute needs no display, so point it somewhere harmless first.
-    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
-        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
-    }
-    // WGPU_BACKEND (vulkan, metal, dx12, gl) and friends are honoured through with_env.
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
-    if std::env::var_os("WGPU_BACKEND").is_none() {
-        desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12;
-    }
+fn instance(opts: &GpuOptions) -> wgpu::Instance {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = opts.backends;
     wgpu::Instance::new(desc)
 }
 
@@ -95,8 +103,8 @@ fn report(a: &wgpu::Adapter) -> AdapterReport {
 }
 
 /// Every adapter wgpu finds, described.
-pub fn list_adapters() -> Vec<AdapterReport> {
-    let adapters = pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()));
+pub fn list_adapters(opts: &GpuOptions) -> Vec<AdapterReport> {
+    let adapters = pollster::block_on(instance(opts).enumerate_adapters(opts.backends));
     adapters.iter().map(report).collect()
 }
 
@@ -110,33 +118,26 @@ fn rank(t: wgpu::DeviceType) -> u8 {
     }
 }
 
-/// Picks an adapter: the first whose name contains `name` (or WGPU_ADAPTER_NAME), else the
-/// best kind (discrete, integrated, virtual, other, CPU). `hardware_only` skips CPU adapters
-/// such as lavapipe (for `--backend auto`).
-pub fn pick_adapter(name: Option<&str>, hardware_only: bool) -> anyhow::Result<wgpu::Adapter> {
-    let inst = instance();
-    let mut adapters = pollster::block_on(inst.enumerate_adapters(wgpu::Backends::all()));
-    let wanted = name
-        .map(str::to_string)
-        .or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok());
-    if let Some(w) = wanted {
+/// Picks an adapter: the first whose name contains `opts.adapter`, else the best kind
+/// (discrete, integrated, virtual, other, CPU). `hardware_only` skips CPU adapters such as
+/// lavapipe (for the `auto` backend).
+pub fn pick_adapter(opts: &GpuOptions, hardware_only: bool) -> Result<wgpu::Adapter, GpuError> {
+    let inst = instance(opts);
+    let mut adapters = pollster::block_on(inst.enumerate_adapters(opts.backends));
+    if let Some(w) = &opts.adapter {
         let lw = w.to_lowercase();
-        let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+        let found: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
         return adapters
             .into_iter()
             .find(|a| a.get_info().name.to_lowercase().contains(&lw))
-            .ok_or_else(|| {
-                anyhow::anyhow!(
-                    "no GPU adapter named like `{w}`; found: {names:?} (see `unisphere devices`)"
-                )
+            .ok_or_else(|| GpuError::NoAdapterNamed {
+                wanted: w.clone(),
+                found,
             });
     }
     adapters.retain(|a| !hardware_only || a.get_info().device_type != wgpu::DeviceType::Cpu);
     adapters.sort_by_key(|a| rank(a.get_info().device_type));
-    adapters
-        .into_iter()
-        .next()
-        .ok_or_else(|| anyhow::anyhow!(NO_ADAPTER))
+    adapters.into_iter().next().ok_or(GpuError::NoAdapter)
 }
 
 /// A device with the adapter's full limits, and the record of a device loss.
@@ -144,11 +145,12 @@ pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: AdapterReport,
+    timeout: Duration,
     lost: Arc<Mutex<Option<String>>>,
 }
 
 impl Gpu {
-    pub fn new(adapter: &wgpu::Adapter) -> anyhow::Result<Gpu> {
+    pub fn new(adapter: &wgpu::Adapter, timeout: Duration) -> Result<Gpu, GpuError> {
         let info = report(adapter);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("unisphere"),
@@ -157,7 +159,10 @@ impl Gpu {
             required_limits: adapter.limits(),
             ..Default::default()
         }))
-        .map_err(|e| anyhow::anyhow!("cannot open GPU device on {}: {e}", info.name))?;
+        .map_err(|e| GpuError::Open {
+            adapter: info.name.clone(),
+            message: e.to_string(),
+        })?;
         let lost = Arc::new(Mutex::new(None));
         let flag = lost.clone();
         device.set_device_lost_callback(move |reason, msg| {
@@ -167,29 +172,29 @@ impl Gpu {
             device,
             queue,
             info,
+            timeout,
             lost,
         })
     }
 
     /// Waits for `submission` to finish, with the timeout.
-    pub fn wait(&self, submission: wgpu::SubmissionIndex) -> anyhow::Result<()> {
-        let timeout = poll_timeout();
+    pub fn wait(&self, submission: wgpu::SubmissionIndex) -> Result<(), GpuError> {
+        let timeout = self.timeout;
         self.device
-            .poll(wgpu::PollType::Wait { submission_index: Some(submission), timeout: Some(timeout) })
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(submission),
+                timeout: Some(timeout),
+            })
             .map_err(|e| match e {
-                wgpu::PollError::Timeout => anyhow::anyhow!(
-                    "the GPU did not finish within {timeout:?} (set UNISPHERE_GPU_TIMEOUT to wait longer)"
-                ),
-                other => anyhow::anyhow!("waiting for the GPU failed: {other}"),
+                wgpu::PollError::Timeout => GpuError::Timeout(timeout),
+                other => GpuError::Wait(other.to_string()),
             })?;
         self.check_lost()
     }
 
-    pub fn check_lost(&self) -> anyhow::Result<()> {
+    pub fn check_lost(&self) -> Result<(), GpuError> {
         match self.lost.lock().expect("device-lost flag").as_ref() {
-            Some(why) => {
-                anyhow::bail!("the GPU device was lost ({why}); rerun, or use --backend cpu")
-            }
+            Some(why) => Err(GpuError::Lost(why.clone())),
             None => Ok(()),
         }
     }
@@ -229,7 +234,7 @@ impl Gpu {
     }
 
     /// Reads `size` bytes of `src` through a mappable staging buffer.
-    pub fn read(&self, src: &wgpu::Buffer, size: u64) -> anyhow::Result<Vec<u8>> {
+    pub fn read(&self, src: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size,
@@ -245,12 +250,12 @@ impl Gpu {
             let _ = tx.send(r);
         });
         self.wait(idx)?;
-        rx.recv_timeout(poll_timeout())
-            .map_err(|_| anyhow::anyhow!("the GPU never answered the read-back"))?
-            .map_err(|e| anyhow::anyhow!("reading GPU memory failed: {e}"))?;
+        rx.recv_timeout(self.timeout)
+            .map_err(|_| GpuError::Readback("the GPU never answered".into()))?
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
         let bytes = slice
             .get_mapped_range()
-            .map_err(|e| anyhow::anyhow!("mapping GPU memory failed: {e}"))?
+            .map_err(|e| GpuError::Readback(format!("mapping failed: {e}")))?
             .to_vec();
         staging.unmap();
         Ok(bytes)

@@ -4,44 +4,20 @@
 
 pub mod context;
 
-use super::{Backend, KahanSum};
-use crate::optimize::gd::GdEngine;
+use super::{Backend, GdEngine, GdState};
+use crate::error::{GpuError, Result};
 use crate::potential::{Potential, Scaled};
+use crate::sphere::split_f32;
+use crate::sum::NeumaierSum;
 use bytemuck::{Pod, Zeroable};
-pub use context::{list_adapters, pick_adapter, AdapterReport, Gpu};
+pub use context::{list_adapters, pick_adapter, AdapterReport, Gpu, GpuOptions};
+use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
-
-/// Mirrors `PotParams` in potential.wgsl.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct PotParams {
-    unit: f32,
-    alpha: f32,
-    beta: f32,
-    beta_log2e: f32,
-    int_alpha: u32,
-    use_exp: u32,
-    _pad: [u32; 2],
-}
-
-impl PotParams {
-    fn new(s: &Scaled) -> PotParams {
-        PotParams {
-            unit: s.unit as f32,
-            alpha: s.alpha as f32,
-            beta: s.beta as f32,
-            beta_log2e: (-s.beta * std::f64::consts::LOG2_E) as f32,
-            int_alpha: s.int_alpha.unwrap_or(0),
-            use_exp: (s.beta != 0.0) as u32,
-            _pad: [0; 2],
-        }
-    }
-}
 
 /// Mirrors `StepParams` in step.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
-struct StepParams {
+pub struct StepParams {
     n: u32,
     eta: f32,
     _pad: [u32; 2],
@@ -77,7 +53,9 @@ struct Buffers {
     partial_count: u32,
 }
 
-pub struct GpuBackend {
+/// The device, its pipelines and the potential's constants: shared (Arc) by the backend
+/// and its device GD engine.
+struct Kernels {
     gpu: Gpu,
     scaled: Scaled,
     wg: u32,
@@ -86,42 +64,37 @@ pub struct GpuBackend {
     reduce_partials: wgpu::ComputePipeline,
     step: wgpu::ComputePipeline,
     pot_params: wgpu::Buffer,
-    bufs: Option<Buffers>,
-    pub transfers: Transfers,
+    transfers: Mutex<Transfers>,
+}
+
+pub struct GpuBackend {
+    k: Arc<Kernels>,
+    bufs: Option<Arc<Buffers>>,
 }
 
 /// Points as double-f32 vec4s: hi = f32(x), lo = f32(x − hi).
 fn split(x: &[f64]) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
     x.chunks_exact(3)
         .map(|p| {
-            let h = [p[0] as f32, p[1] as f32, p[2] as f32];
-            let l = [
-                (p[0] - h[0] as f64) as f32,
-                (p[1] - h[1] as f64) as f32,
-                (p[2] - h[2] as f64) as f32,
-            ];
-            ([h[0], h[1], h[2], 1.0], [l[0], l[1], l[2], 0.0])
+            let [(h0, l0), (h1, l1), (h2, l2)] = [0, 1, 2].map(|k| split_f32(p[k]));
+            ([h0, h1, h2, 1.0], [l0, l1, l2, 0.0])
         })
         .unzip()
 }
 
 impl GpuBackend {
-    /// Opens `adapter` (by name, or the best one) for potential `pot`.
-    pub fn new(pot: Potential, adapter: Option<&str>) -> anyhow::Result<GpuBackend> {
-        GpuBackend::on(pot, &context::pick_adapter(adapter, false)?)
+    /// Opens the adapter `opts` names (or the best one) for potential `pot`.
+    pub fn new(pot: Potential, opts: &GpuOptions) -> Result<GpuBackend> {
+        GpuBackend::on(pot, &context::pick_adapter(opts, false)?, opts)
     }
 
     /// Opens a chosen adapter for potential `pot`.
-    pub fn on(pot: Potential, adapter: &wgpu::Adapter) -> anyhow::Result<GpuBackend> {
-        let gpu = Gpu::new(adapter)?;
-        let wg: u32 = std::env::var("UNISPHERE_GPU_WG")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(64);
-        anyhow::ensure!(
-            (1..=256).contains(&wg) && wg <= gpu.info.max_compute_invocations_per_workgroup,
-            "UNISPHERE_GPU_WG = {wg} must be in 1..=256 and within the device's workgroup limit"
-        );
+    pub fn on(pot: Potential, adapter: &wgpu::Adapter, opts: &GpuOptions) -> Result<GpuBackend> {
+        let gpu = Gpu::new(adapter, opts.timeout)?;
+        let wg = opts.workgroup;
+        if !((1..=256).contains(&wg) && wg <= gpu.info.max_compute_invocations_per_workgroup) {
+            return Err(GpuError::Workgroup(wg).into());
+        }
         let constants = [("WG", wg as f64)];
         let forces_mod = gpu.module("forces");
         let reduce_mod = gpu.module("reduce");
@@ -131,47 +104,56 @@ impl GpuBackend {
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("pot params"),
-                contents: bytemuck::bytes_of(&PotParams::new(&scaled)),
+                contents: bytemuck::bytes_of(&scaled.f32_params()),
                 usage: wgpu::BufferUsages::UNIFORM,
             });
-        Ok(GpuBackend {
+        let k = Kernels {
             forces: gpu.pipeline(&forces_mod, "forces", &constants),
             reduce_points: gpu.pipeline(&reduce_mod, "reduce_points", &[]),
             reduce_partials: gpu.pipeline(&reduce_mod, "reduce_partials", &[]),
             step: gpu.pipeline(&step_mod, "step", &constants),
             gpu,
-
             scaled,
             wg,
             pot_params,
+            transfers: Mutex::new(Transfers::default()),
+        };
+        Ok(GpuBackend {
+            k: Arc::new(k),
             bufs: None,
-            transfers: Transfers::default(),
         })
     }
 
     pub fn info(&self) -> &AdapterReport {
-        &self.gpu.info
+        &self.k.gpu.info
+    }
+
+    /// Host↔device traffic so far (device GD engines included).
+    pub fn transfers(&self) -> Transfers {
+        *self.k.transfers.lock().expect("transfer counter")
     }
 
     /// A clear error, before any work, when N points do not fit the device's buffers.
-    pub fn check_fits(&self, n: usize) -> anyhow::Result<()> {
-        anyhow::ensure!(
-            n as u64 <= self.gpu.info.max_points,
-            "N = {n} points do not fit this GPU: {} holds at most {} points per buffer (its \
-             max_storage_buffer_binding_size is {} bytes); use fewer points or --backend cpu",
-            self.gpu.info.name,
-            self.gpu.info.max_points,
-            self.gpu.info.max_storage_buffer_binding_size
-        );
+    pub fn check_fits(&self, n: usize) -> Result<(), GpuError> {
+        let info = &self.k.gpu.info;
+        if n as u64 > info.max_points {
+            return Err(GpuError::TooManyPoints {
+                n,
+                adapter: info.name.clone(),
+                max_points: info.max_points,
+                binding: info.max_storage_buffer_binding_size,
+            });
+        }
         Ok(())
     }
 
-    fn buffers(&mut self, n: usize) -> anyhow::Result<&Buffers> {
-        if self.bufs.as_ref().is_some_and(|b| b.n == n) {
-            return Ok(self.bufs.as_ref().expect("checked"));
+    fn buffers(&mut self, n: usize) -> Result<Arc<Buffers>> {
+        if let Some(b) = self.bufs.as_ref().filter(|b| b.n == n) {
+            return Ok(b.clone());
         }
         self.check_fits(n)?;
-        let d = &self.gpu.device;
+        let k = &*self.k;
+        let d = &k.gpu.device;
         let storage = |label: &str| {
             d.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -233,48 +215,48 @@ impl GpuBackend {
                 })
             })
             .collect();
-        let forces_bg = [0, 1].map(|k| {
+        let forces_bg = [0, 1].map(|s| {
             chunks
                 .iter()
                 .map(|ch| {
                     bg(
-                        &self.forces,
+                        &k.forces,
                         &[
-                            (0, &self.pot_params),
+                            (0, &k.pot_params),
                             (1, &counts),
-                            (2, &hi[k]),
-                            (3, &lo[k]),
-                            (4, &grad[k]),
+                            (2, &hi[s]),
+                            (3, &lo[s]),
+                            (4, &grad[s]),
                             (5, ch),
                         ],
                     )
                 })
                 .collect()
         });
-        let reduce_bg = [0, 1].map(|k| {
+        let reduce_bg = [0, 1].map(|s| {
             bg(
-                &self.reduce_points,
-                &[(0, &counts), (1, &grad[k]), (2, &hi[k]), (3, &partial)],
+                &k.reduce_points,
+                &[(0, &counts), (1, &grad[s]), (2, &hi[s]), (3, &partial)],
             )
         });
         let partials_bg = bg(
-            &self.reduce_partials,
+            &k.reduce_partials,
             &[(0, &counts), (3, &partial), (4, &result)],
         );
-        let step_bg = [0, 1].map(|k| {
+        let step_bg = [0, 1].map(|s| {
             bg(
-                &self.step,
+                &k.step,
                 &[
                     (0, &step_params),
-                    (1, &hi[k]),
-                    (2, &lo[k]),
-                    (3, &grad[k]),
-                    (4, &hi[1 - k]),
-                    (5, &lo[1 - k]),
+                    (1, &hi[s]),
+                    (2, &lo[s]),
+                    (3, &grad[s]),
+                    (4, &hi[1 - s]),
+                    (5, &lo[1 - s]),
                 ],
             )
         });
-        self.bufs = Some(Buffers {
+        let b = Arc::new(Buffers {
             n,
             hi,
             lo,
@@ -287,28 +269,34 @@ impl GpuBackend {
             step_bg,
             partial_count,
         });
-        Ok(self.bufs.as_ref().expect("just built"))
+        self.bufs = Some(b.clone());
+        Ok(b)
     }
 
-    fn upload(&mut self, x: &[f64], slot: usize) -> anyhow::Result<()> {
+    /// Uploads `x` into slot `slot` of buffers sized for it.
+    fn upload(&mut self, x: &[f64], slot: usize) -> Result<Arc<Buffers>> {
         let n = x.len() / 3;
-        self.buffers(n)?;
-        let b = self.bufs.as_ref().expect("built");
+        let b = self.buffers(n)?;
         let (hi, lo) = split(x);
-        self.gpu
-            .queue
-            .write_buffer(&b.hi[slot], 0, bytemuck::cast_slice(&hi));
-        self.gpu
-            .queue
-            .write_buffer(&b.lo[slot], 0, bytemuck::cast_slice(&lo));
-        self.transfers.uploads += 1;
-        self.transfers.upload_bytes += 32 * n as u64;
-        Ok(())
+        let q = &self.k.gpu.queue;
+        q.write_buffer(&b.hi[slot], 0, bytemuck::cast_slice(&hi));
+        q.write_buffer(&b.lo[slot], 0, bytemuck::cast_slice(&lo));
+        let mut t = self.k.transfers.lock().expect("transfer counter");
+        t.uploads += 1;
+        t.upload_bytes += 32 * n as u64;
+        Ok(b)
     }
+}
 
+impl Kernels {
     /// Records the passes: [step slot → 1−slot], forces, [reductions] on `target`.
-    fn encode(&self, step_from: Option<usize>, target: usize, reduce: bool) -> wgpu::CommandBuffer {
-        let b = self.bufs.as_ref().expect("buffers exist");
+    fn encode(
+        &self,
+        b: &Buffers,
+        step_from: Option<usize>,
+        target: usize,
+        reduce: bool,
+    ) -> wgpu::CommandBuffer {
         let groups = (b.n as u32).div_ceil(self.wg);
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         {
@@ -338,55 +326,55 @@ impl GpuBackend {
         enc.finish()
     }
 
-    fn read(
-        &mut self,
-        which: impl Fn(&Buffers) -> &wgpu::Buffer,
-        size: u64,
-    ) -> anyhow::Result<Vec<u8>> {
-        let b = self.bufs.as_ref().expect("buffers exist");
-        let bytes = self.gpu.read(which(b), size)?;
-        self.transfers.readbacks += 1;
-        self.transfers.readback_bytes += size;
+    /// Reads `size` bytes of a buffer back, counted.
+    fn read(&self, buf: &wgpu::Buffer, size: u64) -> Result<Vec<u8>, GpuError> {
+        let bytes = self.gpu.read(buf, size)?;
+        let mut t = self.transfers.lock().expect("transfer counter");
+        t.readbacks += 1;
+        t.readback_bytes += size;
         Ok(bytes)
     }
 
-    /// (energy, relative tangential gradient, max |∇_t E_i|) from the 16-byte reduction.
-    fn reduced(&mut self) -> anyhow::Result<(f64, f64, f64)> {
-        let n = self.bufs.as_ref().expect("buffers exist").n as f64;
-        let bytes = self.read(|b| &b.result, 16)?;
+    /// The state from the 16-byte reduction.
+    fn reduced(&self, b: &Buffers) -> Result<GdState, GpuError> {
+        let bytes = self.read(&b.result, 16)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes);
-        let s = self.scaled.scale;
-        let mean = r[1] as f64 / n;
+        let mean = r[1] as f64 / b.n as f64;
         let rel = if mean > 0.0 { r[2] as f64 / mean } else { 0.0 };
-        Ok((0.5 * s * r[0] as f64, rel, s * r[2] as f64))
+        Ok(GdState {
+            energy: 0.5 * self.scaled.scale * r[0] as f64,
+            rel_grad: rel,
+            max_grad: self.scaled.grad_factor().abs() * r[2] as f64,
+        })
     }
 }
 
 impl Backend for GpuBackend {
     fn name(&self) -> String {
-        format!("gpu ({})", self.gpu.info.name)
+        format!("gpu ({})", self.k.gpu.info.name)
     }
 
-    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> anyhow::Result<f64> {
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let n = x.len() / 3;
-        self.upload(x, 0)?;
-        let cmd = self.encode(None, 0, false);
-        self.gpu.queue.submit([cmd]);
-        let bytes = self.read(|b| &b.grad[0], 16 * n as u64)?;
+        let b = self.upload(x, 0)?;
+        let k = &*self.k;
+        k.gpu.queue.submit([k.encode(&b, None, 0, false)]);
+        let bytes = k.read(&b.grad[0], 16 * n as u64)?;
         let rows: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
-        let s = self.scaled.scale;
-        let mut e = KahanSum::default();
+        let gf = k.scaled.grad_factor();
+        let mut e = NeumaierSum::default();
         for (g, r) in grad.chunks_exact_mut(3).zip(rows) {
-            for k in 0..3 {
-                g[k] = -s * r[k] as f64;
+            for c in 0..3 {
+                g[c] = gf * r[c] as f64;
             }
             e.add(r[3] as f64);
         }
-        Ok(0.5 * s * e.value())
+        Ok(0.5 * k.scaled.scale * e.value())
     }
 
-    fn kernel_seconds(&mut self, x: &[f64]) -> anyhow::Result<Option<f64>> {
+    fn kernel_seconds(&mut self, x: &[f64]) -> Result<Option<f64>> {
         if !self
+            .k
             .gpu
             .device
             .features()
@@ -394,8 +382,9 @@ impl Backend for GpuBackend {
         {
             return Ok(None);
         }
-        self.upload(x, 0)?;
-        let d = &self.gpu.device;
+        let b = self.upload(x, 0)?;
+        let k = &*self.k;
+        let d = &k.gpu.device;
         let set = d.create_query_set(&wgpu::QuerySetDescriptor {
             label: None,
             ty: wgpu::QueryType::Timestamp,
@@ -407,7 +396,6 @@ impl Backend for GpuBackend {
             usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
-        let b = self.bufs.as_ref().expect("buffers exist");
         let mut enc = d.create_command_encoder(&Default::default());
         {
             let writes = wgpu::ComputePassTimestampWrites {
@@ -419,19 +407,19 @@ impl Backend for GpuBackend {
                 label: None,
                 timestamp_writes: Some(writes),
             });
-            pass.set_pipeline(&self.forces);
+            pass.set_pipeline(&k.forces);
             for chunk in &b.forces_bg[0] {
                 pass.set_bind_group(0, chunk, &[]);
-                pass.dispatch_workgroups((b.n as u32).div_ceil(self.wg), 1, 1);
+                pass.dispatch_workgroups((b.n as u32).div_ceil(k.wg), 1, 1);
             }
         }
         enc.resolve_query_set(&set, 0..2, &resolved, 0);
-        self.gpu.queue.submit([enc.finish()]);
-        let bytes = self.gpu.read(&resolved, 16)?;
+        k.gpu.queue.submit([enc.finish()]);
+        let bytes = k.gpu.read(&resolved, 16)?;
         let t: &[u64] = bytemuck::cast_slice(&bytes);
         let ticks = t[1].saturating_sub(t[0]) as f64;
         Ok(Some(
-            ticks * self.gpu.queue.get_timestamp_period() as f64 * 1e-9,
+            ticks * k.gpu.queue.get_timestamp_period() as f64 * 1e-9,
         ))
     }
 
@@ -439,56 +427,64 @@ impl Backend for GpuBackend {
         1e-7
     }
 
-    fn has_gd_engine(&self) -> bool {
-        true
+    fn gd_engine(&mut self, start: &[f64]) -> Option<Result<Box<dyn GdEngine>>> {
+        Some(
+            self.device_gd(start)
+                .map(|e| Box::new(e) as Box<dyn GdEngine>),
+        )
     }
+}
 
-    fn gd_engine(&mut self, start: &[f64]) -> anyhow::Result<Box<dyn GdEngine + '_>> {
-        self.upload(start, 0)?;
-        let cmd = self.encode(None, 0, true);
-        self.gpu.queue.submit([cmd]);
-        let now = self.reduced()?;
-        Ok(Box::new(DeviceGd {
-            b: self,
+impl GpuBackend {
+    /// GD with the points on the device, from `start`.
+    pub fn device_gd(&mut self, start: &[f64]) -> Result<DeviceGd> {
+        let b = self.upload(start, 0)?;
+        let k = self.k.clone();
+        k.gpu.queue.submit([k.encode(&b, None, 0, true)]);
+        let now = k.reduced(&b)?;
+        Ok(DeviceGd {
+            k,
+            b,
             cur: 0,
             now,
             next: now,
             evaluations: 1,
-        }))
+        })
     }
 }
 
 /// GD with the points, gradients and reductions on the device.
-struct DeviceGd<'a> {
-    b: &'a mut GpuBackend,
+pub struct DeviceGd {
+    k: Arc<Kernels>,
+    b: Arc<Buffers>,
     cur: usize,
-    now: (f64, f64, f64),
-    next: (f64, f64, f64),
+    now: GdState,
+    next: GdState,
     evaluations: usize,
 }
 
-impl GdEngine for DeviceGd<'_> {
-    fn current(&self) -> (f64, f64, f64) {
+impl GdEngine for DeviceGd {
+    fn current(&self) -> GdState {
         self.now
     }
 
-    fn trial(&mut self, eta: f64) -> anyhow::Result<f64> {
-        let bufs = self.b.bufs.as_ref().expect("buffers exist");
-        // x − η∇E with ∇E = −scale·grad.xyz.
+    fn trial(&mut self, eta: f64) -> Result<GdState> {
+        let (k, b) = (&*self.k, &*self.b);
+        // x − η∇E with ∇E = grad_factor·grad.xyz.
         let p = StepParams {
-            n: bufs.n as u32,
-            eta: (eta * self.b.scaled.scale) as f32,
+            n: b.n as u32,
+            eta: (-eta * k.scaled.grad_factor()) as f32,
             _pad: [0; 2],
         };
-        self.b
-            .gpu
+        k.gpu
             .queue
-            .write_buffer(&bufs.step_params, 0, bytemuck::bytes_of(&p));
-        let cmd = self.b.encode(Some(self.cur), 1 - self.cur, true);
-        self.b.gpu.queue.submit([cmd]);
+            .write_buffer(&b.step_params, 0, bytemuck::bytes_of(&p));
+        k.gpu
+            .queue
+            .submit([k.encode(b, Some(self.cur), 1 - self.cur, true)]);
         self.evaluations += 1;
-        self.next = self.b.reduced()?;
-        Ok(self.next.0)
+        self.next = k.reduced(b)?;
+        Ok(self.next)
     }
 
     fn accept(&mut self) {
@@ -496,19 +492,19 @@ impl GdEngine for DeviceGd<'_> {
         self.now = self.next;
     }
 
-    fn points(&mut self) -> anyhow::Result<Vec<f64>> {
-        let n = self.b.bufs.as_ref().expect("buffers exist").n as u64;
-        let cur = self.cur;
-        let hi = self.b.read(|b| &b.hi[cur], 16 * n)?;
-        let lo = self.b.read(|b| &b.lo[cur], 16 * n)?;
+    fn points(&mut self) -> Result<Vec<f64>> {
+        let (k, b) = (&*self.k, &*self.b);
+        let size = 16 * b.n as u64;
+        let hi = k.read(&b.hi[self.cur], size)?;
+        let lo = k.read(&b.lo[self.cur], size)?;
         let (hi, lo): (&[[f32; 4]], &[[f32; 4]]) =
             (bytemuck::cast_slice(&hi), bytemuck::cast_slice(&lo));
         let mut x: Vec<f64> = hi
             .iter()
             .zip(lo)
-            .flat_map(|(h, l)| (0..3).map(move |k| h[k] as f64 + l[k] as f64))
+            .flat_map(|(h, l)| (0..3).map(move |c| h[c] as f64 + l[c] as f64))
             .collect();
-        crate::optimize::normalize(&mut x);
+        crate::sphere::normalize(&mut x);
         Ok(x)
     }
 
@@ -519,17 +515,13 @@ impl GdEngine for DeviceGd<'_> {
 
 /// (V, dV/dr) of `pot` at each r, evaluated by potential.wgsl on the device: the test that
 /// keeps the WGSL and Rust potentials in lockstep.
-pub fn probe_potential(
-    pot: &Potential,
-    rs: &[f32],
-    adapter: Option<&str>,
-) -> anyhow::Result<Vec<(f64, f64)>> {
-    let gpu = Gpu::new(&context::pick_adapter(adapter, false)?)?;
+pub fn probe_potential(pot: &Potential, rs: &[f32], opts: &GpuOptions) -> Result<Vec<(f64, f64)>> {
+    let gpu = Gpu::new(&context::pick_adapter(opts, false)?, opts.timeout)?;
     let s = pot.scaled();
     let d = &gpu.device;
     let params = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
-        contents: bytemuck::bytes_of(&PotParams::new(&s)),
+        contents: bytemuck::bytes_of(&s.f32_params()),
         usage: wgpu::BufferUsages::UNIFORM,
     });
     let input = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -576,6 +568,11 @@ pub fn probe_potential(
     Ok(rs
         .iter()
         .zip(ws)
-        .map(|(&r, w)| (s.scale * w[0] as f64, -s.scale * w[1] as f64 * r as f64))
+        .map(|(&r, w)| {
+            (
+                s.scale * w[0] as f64,
+                s.grad_factor() * w[1] as f64 * r as f64,
+            )
+        })
         .collect())
 }

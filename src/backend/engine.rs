@@ -1,0 +1,108 @@
+//! Where projected gradient descent keeps its state: a [`GdEngine`] holds the current
+//! points with their energy and gradient, and evaluates trial steps. The step rule itself
+//! (optimize::gd) is written once above it; [`HostEngine`] runs it on any [`Backend`] with
+//! the points in host memory, and the GPU backend has an engine that keeps them on the device.
+
+use super::Backend;
+use crate::error::{Error, Result};
+use crate::sphere::{max_norm, normalize, project_tangent};
+
+/// Energy and gradient summary of one point set.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GdState {
+    pub energy: f64,
+    /// max_i |∇_t E_i| / mean_i |∇E_i|: what gtol is compared with.
+    pub rel_grad: f64,
+    /// max_i |∇_t E_i|
+    pub max_grad: f64,
+}
+
+/// The state GD moves: a current point set with its energy and gradient, and a trial.
+pub trait GdEngine {
+    fn current(&self) -> GdState;
+    /// Evaluates the trial x' = normalize(x − η ∇_t E(x)) and returns its state.
+    fn trial(&mut self, eta: f64) -> Result<GdState>;
+    /// Makes the last trial the current points.
+    fn accept(&mut self);
+    /// The current points (flat, 3N).
+    fn points(&mut self) -> Result<Vec<f64>>;
+    /// Energy evaluations so far.
+    fn evaluations(&self) -> usize;
+}
+
+/// One evaluation, with a clear error when the energy is not finite.
+pub fn checked_eval(backend: &mut dyn Backend, x: &[f64], g: &mut [f64]) -> Result<f64> {
+    let e = backend.energy_grad(x, g)?;
+    if !e.is_finite() {
+        return Err(Error::NonFiniteEnergy(e));
+    }
+    Ok(e)
+}
+
+/// GD on host arrays, with any backend.
+pub struct HostEngine<'a> {
+    backend: &'a mut dyn Backend,
+    evaluations: usize,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    x_new: Vec<f64>,
+    g_new: Vec<f64>,
+    now: GdState,
+    next: GdState,
+}
+
+impl<'a> HostEngine<'a> {
+    /// Evaluates the start `x` (flat, unit vectors).
+    pub fn new(backend: &'a mut dyn Backend, x: Vec<f64>) -> Result<HostEngine<'a>> {
+        let mut g = vec![0.0; x.len()];
+        let now = state(backend, &x, &mut g)?;
+        let dim = x.len();
+        Ok(HostEngine {
+            backend,
+            evaluations: 1,
+            x,
+            g,
+            x_new: vec![0.0; dim],
+            g_new: vec![0.0; dim],
+            now,
+            next: now,
+        })
+    }
+}
+
+/// Evaluates x, leaves the tangential gradient in g.
+fn state(backend: &mut dyn Backend, x: &[f64], g: &mut [f64]) -> Result<GdState> {
+    let energy = checked_eval(backend, x, g)?;
+    let rel_grad = project_tangent(x, g);
+    Ok(GdState {
+        energy,
+        rel_grad,
+        max_grad: max_norm(g),
+    })
+}
+
+impl GdEngine for HostEngine<'_> {
+    fn current(&self) -> GdState {
+        self.now
+    }
+    fn trial(&mut self, eta: f64) -> Result<GdState> {
+        for ((xn, xi), gi) in self.x_new.iter_mut().zip(&self.x).zip(&self.g) {
+            *xn = xi - eta * gi;
+        }
+        normalize(&mut self.x_new);
+        self.evaluations += 1;
+        self.next = state(self.backend, &self.x_new, &mut self.g_new)?;
+        Ok(self.next)
+    }
+    fn accept(&mut self) {
+        std::mem::swap(&mut self.x, &mut self.x_new);
+        std::mem::swap(&mut self.g, &mut self.g_new);
+        self.now = self.next;
+    }
+    fn points(&mut self) -> Result<Vec<f64>> {
+        Ok(self.x.clone())
+    }
+    fn evaluations(&self) -> usize {
+        self.evaluations
+    }
+}

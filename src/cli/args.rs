@@ -1,0 +1,160 @@
+//! Flags that several subcommands share, declared once, and the translation of library
+//! errors into the flags a user typed.
+
+use clap::Args;
+use std::path::Path;
+use std::time::Duration;
+use unisphere::backend::{self, gpu::GpuOptions, Backend, BackendKind};
+use unisphere::error::{Error, GpuError, PotentialError, Setting};
+use unisphere::potential::{Kind, Potential};
+use unisphere::PointSet;
+
+/// -p, -a, --r0.
+#[derive(Args, Debug, Clone)]
+pub struct PotentialArgs {
+    /// Pair potential: v1 = r^−α, v2 = e^(−r/r0) r^−α, v3 = (r0/r)^α, v4 = (r0/r)^α e^(−r/r0),
+    /// coulomb = 1/r, riesz = r^−s (s given as --alpha). The paper's best: v3 with α = 7
+    /// [default: v3 where a potential is needed].
+    #[arg(long, short = 'p', value_enum, global = true)]
+    pub potential: Option<Kind>,
+    /// Exponent α (> 0) [default: 7 for v1–v4, the paper's best; coulomb has 1; riesz needs it].
+    #[arg(long, short = 'a', allow_negative_numbers = true, global = true)]
+    pub alpha: Option<f64>,
+    /// Length scale r0 of v2–v4 [default: √(16η/N), η = π/√12].
+    #[arg(long, allow_negative_numbers = true, global = true)]
+    pub r0: Option<f64>,
+}
+
+impl PotentialArgs {
+    /// The potential for N points (v3 when -p is not given).
+    pub fn build(&self, n: usize) -> anyhow::Result<Potential> {
+        self.build_kind(self.potential.unwrap_or(Kind::V3), n)
+    }
+
+    /// The potential, or None without -p.
+    pub fn build_if_given(&self, n: usize) -> anyhow::Result<Option<Potential>> {
+        self.potential.map(|k| self.build_kind(k, n)).transpose()
+    }
+
+    fn build_kind(&self, kind: Kind, n: usize) -> anyhow::Result<Potential> {
+        Potential::new(kind, self.alpha, self.r0, n).map_err(|e| explain(e.into()))
+    }
+}
+
+/// --backend, --adapter.
+#[derive(Args, Debug, Clone)]
+pub struct BackendArgs {
+    /// Where energies and gradients are computed: cpu (fast f32 SIMD, all cores), cpu-f64
+    /// (the reference), gpu (WGSL through wgpu), auto (a hardware GPU if present, else cpu).
+    #[arg(long, value_enum, default_value_t = BackendKind::Auto, global = true)]
+    pub backend: BackendKind,
+    #[command(flatten)]
+    pub adapter: AdapterArgs,
+}
+
+impl BackendArgs {
+    pub fn build(&self, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
+        self.adapter.build(self.backend, pot)
+    }
+}
+
+/// --adapter.
+#[derive(Args, Debug, Clone)]
+pub struct AdapterArgs {
+    /// GPU adapter to use: a part of its name as `unisphere devices` lists it
+    /// [env: WGPU_ADAPTER_NAME].
+    #[arg(long, global = true)]
+    pub adapter: Option<String>,
+}
+
+impl AdapterArgs {
+    /// The backend `kind` for `pot`, on this adapter where it is a GPU.
+    pub fn build(&self, kind: BackendKind, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
+        backend::make_with(kind, pot, &gpu_options(self.adapter.as_deref())).map_err(explain)
+    }
+}
+
+/// GPU options from the flags and the environment: WGPU_ADAPTER_NAME, WGPU_BACKEND
+/// (vulkan, metal, dx12, gl), UNISPHERE_GPU_WG (workgroup size), UNISPHERE_GPU_TIMEOUT
+/// (seconds one wait on the device may take).
+pub fn gpu_options(adapter: Option<&str>) -> GpuOptions {
+    let mut o = GpuOptions::default();
+    o.adapter = adapter
+        .map(str::to_string)
+        .or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok());
+    if let Some(b) = wgpu::Backends::from_env() {
+        o.backends = b;
+    }
+    if let Some(wg) = env_parse::<u32>("UNISPHERE_GPU_WG") {
+        o.workgroup = wg;
+    }
+    if let Some(s) = env_parse::<f64>("UNISPHERE_GPU_TIMEOUT") {
+        o.timeout = Duration::from_secs_f64(s.max(0.0));
+    }
+    o
+}
+
+fn env_parse<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|s| s.parse().ok())
+}
+
+/// Reads a point file and says (once) how many points were moved onto the sphere.
+pub fn read_points(path: &Path) -> anyhow::Result<PointSet> {
+    let (set, report) = PointSet::read(path)?;
+    if report.normalized > 0 {
+        eprintln!(
+            "warning: {}: normalized {} points that were off the unit sphere by more than {:e}",
+            path.display(),
+            report.normalized,
+            unisphere::points::NORM_TOLERANCE
+        );
+    }
+    Ok(set)
+}
+
+/// A library error in the words of the command line: the flag to change, where there is one.
+pub fn explain(e: Error) -> anyhow::Error {
+    let flag = |s: Setting| match s {
+        Setting::Gtol => "--gtol",
+        Setting::Restarts => "--restarts",
+        Setting::Nu => "--nu",
+        Setting::Bins => "--bins",
+        Setting::Caps => "--caps",
+        Setting::Riesz => "--riesz",
+        Setting::Sigma => "--sigma",
+    };
+    let msg = match &e {
+        Error::Potential(p) => match p {
+            PotentialError::Alpha(a) => format!("--alpha must be a finite number > 0, got {a}"),
+            PotentialError::RieszNeedsAlpha => {
+                "--potential riesz needs --alpha S (the Riesz exponent s)".into()
+            }
+            PotentialError::CoulombAlpha(a) => {
+                format!("coulomb has α = 1; for α = {a} use --potential v1 --alpha {a}")
+            }
+            PotentialError::R0(r) => format!("--r0 must be a finite number > 0, got {r}"),
+            PotentialError::NoPoints => p.to_string(),
+        },
+        Error::Setting { name, rule, value } => format!("{} {rule}, got {value}", flag(*name)),
+        Error::Gpu(GpuError::Timeout(t)) => format!(
+            "the GPU did not finish within {t:?} (set UNISPHERE_GPU_TIMEOUT=SECONDS to wait longer)"
+        ),
+        Error::Gpu(GpuError::Workgroup(wg)) => {
+            format!("UNISPHERE_GPU_WG = {wg} must be in 1..=256 and within the device's workgroup limit")
+        }
+        Error::Gpu(g) => g.to_string().replace("the cpu backend", "--backend cpu"),
+        _ => return e.into(),
+    };
+    anyhow::anyhow!(msg)
+}
+
+/// `Result<T, unisphere::Error>` → anyhow, in the command line's words.
+pub trait Explain<T> {
+    fn explained(self) -> anyhow::Result<T>;
+}
+
+impl<T, E: Into<Error>> Explain<T> for Result<T, E> {
+    fn explained(self) -> anyhow::Result<T> {
+        self.map_err(|e| explain(e.into()))
+    }
+}

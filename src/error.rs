@@ -1,0 +1,145 @@
+//! The library's errors, in the library's words. The command line adds its flag names
+//! (`--alpha`, `--gtol`, …) where it words them for a user.
+
+use std::path::PathBuf;
+
+pub use crate::points::PointsError;
+
+/// Everything the library can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Potential(#[from] PotentialError),
+    #[error(transparent)]
+    Generate(#[from] GenerateError),
+    #[error(transparent)]
+    Points(#[from] PointsError),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// An optimizer or measure setting outside its domain.
+    #[error("{name} {rule}, got {value}")]
+    Setting {
+        name: Setting,
+        rule: &'static str,
+        value: String,
+    },
+    #[error("{what} needs at least {min} points, got {got}")]
+    TooFewPoints {
+        what: &'static str,
+        min: usize,
+        got: usize,
+    },
+    #[error("the energy is not finite ({0}): two points coincide or the potential overflows")]
+    NonFiniteEnergy(f64),
+    #[error("the {0} kernel needs a CPU feature this machine does not have")]
+    IsaUnavailable(&'static str),
+    #[error("the triangulation failed (are the points distinct and not all on one circle?)")]
+    Triangulation,
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// The settings [`Error::Setting`] names; the CLI maps each to its flag.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Setting {
+    Gtol,
+    Restarts,
+    Nu,
+    Bins,
+    Caps,
+    Riesz,
+    Sigma,
+}
+
+impl std::fmt::Display for Setting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Setting::Gtol => "gtol",
+            Setting::Restarts => "restarts",
+            Setting::Nu => "ν",
+            Setting::Bins => "the bin count",
+            Setting::Caps => "the cap-centre count",
+            Setting::Riesz => "the Riesz exponent s",
+            Setting::Sigma => "σ",
+        })
+    }
+}
+
+/// Invalid potential parameters.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PotentialError {
+    #[error("α must be a finite number > 0, got {0}")]
+    Alpha(f64),
+    #[error("the Riesz potential needs its exponent s, given as α")]
+    RieszNeedsAlpha,
+    #[error("coulomb has α = 1; for α = {0} use v1 with that α")]
+    CoulombAlpha(f64),
+    #[error("r0 must be a finite number > 0, got {0}")]
+    R0(f64),
+    #[error("r0 = √(16η/N) needs at least one point")]
+    NoPoints,
+}
+
+/// Invalid generator parameters.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GenerateError {
+    #[error("LP(m, n) needs m ≥ 1 and 0 ≤ n ≤ m, got m = {m}, n = {n}")]
+    Lp { m: u32, n: u32 },
+    #[error("{family} needs {param} ≥ {min}, got {got}")]
+    TooSmall {
+        family: &'static str,
+        param: &'static str,
+        min: usize,
+        got: usize,
+    },
+    #[error("{family} {param} = {got} is too large (at most {max})")]
+    TooLarge {
+        family: &'static str,
+        param: &'static str,
+        max: usize,
+        got: usize,
+    },
+    #[error("NESTED ordering needs nside to be a power of 2, got {0}")]
+    NestedNside(u32),
+}
+
+/// GPU failures: no adapter, a device that cannot be opened, lost or too small, timeouts.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum GpuError {
+    #[error(
+        "no GPU adapter found. Install a Vulkan driver: Mesa's lavapipe runs on the CPU \
+         (Debian/Ubuntu: apt-get install mesa-vulkan-drivers), or your GPU vendor's driver; \
+         or use the cpu backend"
+    )]
+    NoAdapter,
+    #[error("no GPU adapter named like `{wanted}`; found: {found:?} (see `unisphere devices`)")]
+    NoAdapterNamed { wanted: String, found: Vec<String> },
+    #[error("cannot open a GPU device on {adapter}: {message}")]
+    Open { adapter: String, message: String },
+    #[error(
+        "N = {n} points do not fit this GPU: {adapter} holds at most {max_points} points per \
+         buffer (its max_storage_buffer_binding_size is {binding} bytes); use fewer points or \
+         the cpu backend"
+    )]
+    TooManyPoints {
+        n: usize,
+        adapter: String,
+        max_points: u64,
+        binding: u64,
+    },
+    #[error("workgroup size {0} must be in 1..=256 and within the device's workgroup limit")]
+    Workgroup(u32),
+    #[error("the GPU did not finish within {0:?} (allow a longer GPU timeout)")]
+    Timeout(std::time::Duration),
+    #[error("waiting for the GPU failed: {0}")]
+    Wait(String),
+    #[error("the GPU device was lost ({0}); rerun, or use the cpu backend")]
+    Lost(String),
+    #[error("reading GPU memory failed: {0}")]
+    Readback(String),
+}

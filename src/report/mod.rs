@@ -1,0 +1,13 @@
+//! What the tool shows people and machines: aligned text tables, and the summaries that
+//! commands print as a table or as JSON. Rendering returns strings; the caller prints.
+
+mod summary;
+mod table;
+
+pub use summary::RunSummary;
+pub use table::{key_values, Table};
+
+/// Pretty JSON of any report (the `--json` output of every command).
+pub fn json<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string_pretty(value).expect("reports serialize")
+}
