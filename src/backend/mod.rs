@@ -6,6 +6,7 @@ pub mod engine;
 pub mod gpu;
 pub mod reference;
 pub mod simd;
+pub mod simd64;
 
 pub use engine::{GdEngine, GdState, HostEngine};
 
