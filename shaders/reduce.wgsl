@@ -31,6 +31,14 @@ fn fold(lid: u32, e: f32, gn: f32, tn: f32) -> vec3<f32> {
     return vec3<f32>(s_e[0], s_g[0], s_t[0]);
 }
 
+// |v| without overflow: gradients of nearly coincident points reach 1e22, whose square
+// leaves f32's range.
+fn safe_length(v: vec3<f32>) -> f32 {
+    let m = max(abs(v.x), max(abs(v.y), abs(v.z)));
+    if m == 0.0 { return 0.0; }
+    return m * length(v / m);
+}
+
 @compute @workgroup_size(256)
 fn reduce_points(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
     let i = gid.x;
@@ -41,8 +49,8 @@ fn reduce_points(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_i
         let v = grad[i];
         let x = pos_hi[i].xyz;
         e = v.w;
-        gn = length(v.xyz);
-        tn = length(v.xyz - dot(v.xyz, x) * x);
+        gn = safe_length(v.xyz);
+        tn = safe_length(v.xyz - dot(v.xyz, x) * x);
     }
     let total = fold(lid.x, e, gn, tn);
     if lid.x == 0u {

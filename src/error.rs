@@ -16,6 +16,8 @@ pub enum Error {
     Points(#[from] PointsError),
     #[error(transparent)]
     Gpu(#[from] GpuError),
+    #[error(transparent)]
+    Hessian(#[from] HessianError),
     /// An optimizer or measure setting outside its domain.
     #[error("{name} {rule}, got {value}")]
     Setting {
@@ -142,4 +144,27 @@ pub enum GpuError {
     Lost(String),
     #[error("reading GPU memory failed: {0}")]
     Readback(String),
+}
+
+/// Invalid input to the Hessian and its eigensolver.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HessianError {
+    #[error("the Hessian needs at least 3 points, got {0}")]
+    TooFewPoints(usize),
+    #[error("ask for at least one eigenvalue (k = 0)")]
+    ZeroK,
+    #[error(
+        "k = {k} eigenvalues asked, but the tangent space without rotations has dimension {dim}"
+    )]
+    TooManyEigenvalues { k: usize, dim: usize },
+    #[error("point {0} is not a finite unit vector")]
+    NotOnSphere(usize),
+    #[error(
+        "the gradient is not finite at point {0}: two points coincide or the potential overflows"
+    )]
+    NotFinite(usize),
+    #[error("tangent vector has length {got}, expected 3N = {expected}")]
+    BadLength { got: usize, expected: usize },
+    #[error("invalid Lanczos options: {0}")]
+    BadOptions(&'static str),
 }

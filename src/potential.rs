@@ -120,6 +120,11 @@ impl Potential {
         }
     }
 
+    /// β of V = c · r^(−α) · e^(−β r): 1/r0 for V2 and V4, else 0.
+    pub fn beta(&self) -> f64 {
+        self.c_beta().1
+    }
+
     /// (c, β) of V = c · r^(−α) · e^(−β r).
     fn c_beta(&self) -> (f64, f64) {
         match self.kind {

@@ -5,7 +5,7 @@
 //! AVX-512, AVX2+FMA or portable lanes is picked at run time.
 
 use super::simd::{Lanes, Portable};
-use super::Backend;
+use super::{Backend, Precision};
 use crate::error::{Error, Result};
 use crate::potential::{F32Params, Potential, Scaled};
 use crate::sphere::split_f32;
@@ -336,5 +336,13 @@ impl Backend for Fast {
     fn precision(&self) -> f64 {
         // Pair terms carry ~1e-7·α relative rounding; sums over many pairs average it down.
         1e-7
+    }
+
+    fn potential(&self) -> Potential {
+        self.pot
+    }
+
+    fn pair_precision(&self) -> Precision {
+        Precision::F32
     }
 }

@@ -6,6 +6,7 @@
 use super::Backend;
 use crate::error::{Error, Result};
 use crate::sphere::{max_norm, normalize, project_tangent};
+use crate::sum::NeumaierSum;
 
 /// Energy and gradient summary of one point set.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -17,11 +18,26 @@ pub struct GdState {
     pub max_grad: f64,
 }
 
+/// A trapezoid-rule energy difference and Σ_i |x'_i − x_i|, which bounds its error from
+/// gradient errors: |error| ≤ max_i |δ∇E_i| · moved.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Difference {
+    pub value: f64,
+    pub moved: f64,
+}
+
 /// The state GD moves: a current point set with its energy and gradient, and a trial.
 pub trait GdEngine {
     fn current(&self) -> GdState;
     /// Evaluates the trial x' = normalize(x − η ∇_t E(x)) and returns its state.
     fn trial(&mut self, eta: f64) -> Result<GdState>;
+    /// E(trial) − E(current) by the trapezoid rule on the Euclidean gradients,
+    /// ½ Σ_i (∇E_i(x) + ∇E_i(x'))·(x'_i − x_i): free of the cancellation in the difference
+    /// of two large energies, with an error of third order in the step. None where the
+    /// engine does not keep what it needs (device engines).
+    fn trial_difference(&self) -> Option<Difference> {
+        None
+    }
     /// Makes the last trial the current points.
     fn accept(&mut self);
     /// The current points (flat, 3N).
@@ -44,9 +60,12 @@ pub struct HostEngine<'a> {
     backend: &'a mut dyn Backend,
     evaluations: usize,
     x: Vec<f64>,
+    /// Tangential and full Euclidean gradients at x.
     g: Vec<f64>,
+    full: Vec<f64>,
     x_new: Vec<f64>,
     g_new: Vec<f64>,
+    full_new: Vec<f64>,
     now: GdState,
     next: GdState,
 }
@@ -54,25 +73,28 @@ pub struct HostEngine<'a> {
 impl<'a> HostEngine<'a> {
     /// Evaluates the start `x` (flat, unit vectors).
     pub fn new(backend: &'a mut dyn Backend, x: Vec<f64>) -> Result<HostEngine<'a>> {
-        let mut g = vec![0.0; x.len()];
-        let now = state(backend, &x, &mut g)?;
         let dim = x.len();
+        let (mut g, mut full) = (vec![0.0; dim], vec![0.0; dim]);
+        let now = state(backend, &x, &mut g, &mut full)?;
         Ok(HostEngine {
             backend,
             evaluations: 1,
             x,
             g,
+            full,
             x_new: vec![0.0; dim],
             g_new: vec![0.0; dim],
+            full_new: vec![0.0; dim],
             now,
             next: now,
         })
     }
 }
 
-/// Evaluates x, leaves the tangential gradient in g.
-fn state(backend: &mut dyn Backend, x: &[f64], g: &mut [f64]) -> Result<GdState> {
-    let energy = checked_eval(backend, x, g)?;
+/// Evaluates x: the full gradient in `full`, its tangential part in `g`.
+fn state(backend: &mut dyn Backend, x: &[f64], g: &mut [f64], full: &mut [f64]) -> Result<GdState> {
+    let energy = checked_eval(backend, x, full)?;
+    g.copy_from_slice(full);
     let rel_grad = project_tangent(x, g);
     Ok(GdState {
         energy,
@@ -91,12 +113,34 @@ impl GdEngine for HostEngine<'_> {
         }
         normalize(&mut self.x_new);
         self.evaluations += 1;
-        self.next = state(self.backend, &self.x_new, &mut self.g_new)?;
+        self.next = state(
+            self.backend,
+            &self.x_new,
+            &mut self.g_new,
+            &mut self.full_new,
+        )?;
         Ok(self.next)
+    }
+    fn trial_difference(&self) -> Option<Difference> {
+        let (mut s, mut moved) = (NeumaierSum::default(), 0.0);
+        for i in (0..self.x.len()).step_by(3) {
+            let mut d2 = 0.0;
+            for k in i..i + 3 {
+                let d = self.x_new[k] - self.x[k];
+                s.add(0.5 * (self.full[k] + self.full_new[k]) * d);
+                d2 += d * d;
+            }
+            moved += f64::sqrt(d2);
+        }
+        Some(Difference {
+            value: s.value(),
+            moved,
+        })
     }
     fn accept(&mut self) {
         std::mem::swap(&mut self.x, &mut self.x_new);
         std::mem::swap(&mut self.g, &mut self.g_new);
+        std::mem::swap(&mut self.full, &mut self.full_new);
         self.now = self.next;
     }
     fn points(&mut self) -> Result<Vec<f64>> {

@@ -2,13 +2,14 @@
 //! `cpu-f64` is the reference; `cpu` is the fast vectorized path; `gpu` runs WGSL on wgpu.
 
 pub mod cpu;
+pub mod cpu64;
 pub mod engine;
 pub mod gpu;
 pub mod reference;
 pub mod simd;
 pub mod simd64;
 
-pub use engine::{GdEngine, GdState, HostEngine};
+pub use engine::{Difference, GdEngine, GdState, HostEngine};
 
 use crate::error::Result;
 use crate::potential::Potential;
@@ -20,8 +21,13 @@ pub trait Backend {
     /// E = Σ_{i<j} V(|x_i − x_j|) at the unit vectors `x` (flat, 3N) and its Euclidean
     /// gradient, written to `grad` (3N).
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64>;
-    /// Relative rounding level of the energies and gradients this backend returns.
+    /// Relative rounding level of the energies and gradients this backend returns: energy
+    /// differences smaller than this times |E| are not resolved.
     fn precision(&self) -> f64;
+    /// The potential it evaluates.
+    fn potential(&self) -> Potential;
+    /// What the pair terms are computed in.
+    fn pair_precision(&self) -> Precision;
     /// Seconds of one energy+gradient kernel on `x` by device timestamps, where the backend
     /// has them (GPU adapters with timestamp queries); None means: time it by the wall clock.
     fn kernel_seconds(&mut self, _x: &[f64]) -> Result<Option<f64>> {
@@ -34,6 +40,14 @@ pub trait Backend {
     }
 }
 
+/// What a backend's pair terms are computed in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    F64,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
@@ -43,8 +57,11 @@ pub enum BackendKind {
     /// Fast mixed precision: f32 pair terms (double-f32 coordinate differences), f64 sums,
     /// AVX-512 / AVX2 / portable SIMD chosen at run time, all cores.
     Cpu,
-    /// The f64 reference, with compensated sums.
+    /// The f64 reference: scalar, compensated sums.
     CpuF64,
+    /// f64 pair terms on SIMD lanes (AVX-512 / AVX2 / portable), all cores: what `cpu` and
+    /// `gpu` runs finish in.
+    CpuF64Simd,
     /// WGSL compute shaders through wgpu (any adapter, lavapipe included).
     Gpu,
 }
@@ -56,6 +73,7 @@ impl BackendKind {
             BackendKind::Auto => "auto",
             BackendKind::Cpu => "cpu",
             BackendKind::CpuF64 => "cpu-f64",
+            BackendKind::CpuF64Simd => "cpu-f64-simd",
             BackendKind::Gpu => "gpu",
         }
     }
@@ -83,6 +101,7 @@ pub fn make_with(
         },
         BackendKind::Cpu => Box::new(cpu::Fast::new(pot)),
         BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),
+        BackendKind::CpuF64Simd => Box::new(cpu64::Fast64::new(pot)),
         BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, gpu_opts)?),
     })
 }

@@ -1,7 +1,7 @@
 //! `cpu-f64`: the reference backend. Straight all-pairs sums in f64, compensated, one
 //! row per point (each pair is evaluated from both sides, so rows are independent).
 
-use super::Backend;
+use super::{Backend, Precision};
 use crate::error::Result;
 use crate::potential::Potential;
 use crate::sum::NeumaierSum;
@@ -64,5 +64,13 @@ impl Backend for Reference {
 
     fn precision(&self) -> f64 {
         1e-14
+    }
+
+    fn potential(&self) -> Potential {
+        self.pot
+    }
+
+    fn pair_precision(&self) -> Precision {
+        Precision::F64
     }
 }

@@ -17,8 +17,8 @@
 
 #![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
 
-use super::KahanSum;
 use crate::potential::Potential;
+use crate::sum::NeumaierSum as KahanSum;
 use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns (3 × 512 f64) and their gradients (3 × 512 f64),

@@ -6,7 +6,7 @@ use super::progress::Bar;
 use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use unisphere::optimize::{self, Method, Options};
+use unisphere::optimize::{self, Method, Options, StopReason};
 use unisphere::report::{self, RunSummary};
 use unisphere::PointSet;
 
@@ -35,6 +35,19 @@ pub struct OptimizeOptions {
     /// Write step, energy, grad, step_size, evaluations, seconds per step as CSV.
     #[arg(long, value_name = "FILE", global = true)]
     pub trace: Option<PathBuf>,
+    /// Stay in the backend's precision: do not finish an f32 run (cpu, gpu) in f64. Such a
+    /// run can stop above gtol.
+    #[arg(long, global = true)]
+    pub no_polish: bool,
+    /// At the end, compute the lowest eigenvalues of the Hessian on the tangent space
+    /// (Lanczos, rotations excluded) and say whether the result is a minimum or a saddle.
+    /// O(N²) per Hessian-vector product, a few hundred products: minutes at N ≈ 4000.
+    #[arg(long, global = true)]
+    pub hessian: bool,
+    /// From a saddle, step along its most negative direction and optimize again (up to 10
+    /// times); implies --hessian.
+    #[arg(long, global = true)]
+    pub escape: bool,
     /// Print the summary as JSON.
     #[arg(long, global = true)]
     pub json: bool,
@@ -42,6 +55,9 @@ pub struct OptimizeOptions {
     #[arg(long, short = 'q', global = true)]
     pub quiet: bool,
 }
+
+/// Saddles `--escape` steps away from before it reports what it has.
+const MAX_ESCAPES: usize = 10;
 
 #[derive(Args, Debug)]
 pub struct OptimizeArgs {
@@ -90,11 +106,22 @@ fn optimize_and_report(
         gtol: o.gtol,
         restarts: o.restarts,
         seed: o.seed,
+        polish: !o.no_polish,
+        hessian: o.hessian || o.escape,
+        escapes: if o.escape { MAX_ESCAPES } else { 0 },
     };
     let mut bar = Bar::new(!o.quiet, o.max_steps);
     let out = optimize::optimize_observed(start, b.as_mut(), &opts, &mut bar).explained()?;
     drop(bar);
-    let summary = RunSummary::new(what, start, &pot, o.method, b.name(), o.restarts, &out);
+    let summary = RunSummary::new(
+        what,
+        start,
+        &pot,
+        o.method,
+        b.name(),
+        (o.gtol, o.restarts),
+        &out,
+    );
     if let Some(path) = &o.trace {
         optimize::write_trace(path, &out.trace).explained()?;
     }
@@ -108,5 +135,24 @@ fn optimize_and_report(
             print!("{}", summary.table());
         }
     }
+    if let Some(hint) = hint(out.reason, out.grad, o.gtol) {
+        eprintln!("note: {hint}");
+    }
     Ok(())
+}
+
+/// What to do when a run stopped short of gtol.
+fn hint(reason: StopReason, grad: f64, gtol: f64) -> Option<String> {
+    match reason {
+        StopReason::Converged => None,
+        StopReason::MaxSteps => Some(format!(
+            "not converged: relative gradient {grad:.2e} > gtol {gtol:.0e} after --max-steps; \
+             raise --max-steps or use --method lbfgs"
+        )),
+        StopReason::Stalled => Some(format!(
+            "not converged: the energy stopped falling at relative gradient {grad:.2e} > gtol \
+             {gtol:.0e}; this gtol is below what f64 resolves here: raise --gtol, or use \
+             --method lbfgs"
+        )),
+    }
 }

@@ -1,91 +1,95 @@
 //! Projected gradient descent, the paper's method. The step rule lives here once; where
 //! the points and gradients live (host memory, or a GPU that keeps them on the device) is
 //! a [`GdEngine`].
+//!
+//! The step is measured as the largest point move δ (η = δ / max_i |∇_t E_i|): it grows ×1.2
+//! after an accepted step and halves after a rejected one. Measuring it as a move rather than
+//! as η keeps it meaningful when the gradient changes by orders of magnitude, as it does
+//! after a start with nearly coincident points.
+//!
+//! Acceptance cannot be fooled by rounding: a trial is accepted only when its energy is
+//! below the current one by more than the backend's rounding level (`precision()·|E|`), and
+//! rejected when it is above by more. In between, the energies cannot tell, and the engine's
+//! trapezoid-rule difference ([`GdEngine::trial_difference`], no cancellation) decides where
+//! it exceeds its error bound, max_i |δ∇E_i| · Σ_i |x'_i − x_i| with δ∇E the measured
+//! gradient error. Where neither resolves the change, after [`UNRESOLVED`] such trials in a
+//! row the phase ends as stalled; a run on f32 pair terms goes on in f64 from there.
 
-use super::{Evaluator, Options, Outcome, StopReason, Tracker};
+use super::{Evaluator, Options, PhaseEnd, StopReason};
 use crate::backend::{GdEngine, HostEngine};
 use crate::error::Result;
-use crate::points::PointSet;
 use crate::potential::default_r0;
 
 /// Consecutive rejected steps after which the run has stalled.
-const MAX_REJECTS: usize = 40;
-/// Accepted steps over which the energy must fall by more than its rounding level.
-const STALL_WINDOW: usize = 50;
+const MAX_REJECTS: usize = 60;
+/// Consecutive trials whose energy change the backend cannot resolve.
+const UNRESOLVED: usize = 3;
 /// Step growth after an accepted step, shrink after a rejected one.
 const GROW: f64 = 1.2;
 const SHRINK: f64 = 0.5;
 
-pub(super) fn minimize(start: &PointSet, run: Evaluator, opts: &Options) -> Result<Outcome> {
-    let Evaluator {
-        backend,
-        mut tracker,
-    } = run;
+pub(super) fn minimize(
+    x: Vec<f64>,
+    ev: Evaluator,
+    opts: &Options,
+    step: Option<f64>,
+    grad_error: Option<f64>,
+) -> Result<PhaseEnd> {
+    let Evaluator { backend, tracker } = ev;
     let precision = backend.precision();
-    let x = start.to_flat();
+    // First step: move the fastest point a tenth of the typical spacing.
+    let mut delta = step.unwrap_or(0.1 * default_r0(x.len() / 3));
     let mut engine: Box<dyn GdEngine + '_> = match backend.gd_engine(&x) {
         Some(device) => device?,
         None => Box::new(HostEngine::new(backend, x)?),
     };
-    let (steps, reason) = step_rule(engine.as_mut(), &mut tracker, opts, start.len(), precision)?;
-    let now = engine.current();
-    let (energy, grad) = (now.energy, now.rel_grad);
-    let points = engine.points()?;
-    tracker.evaluations = engine.evaluations();
-    Ok(tracker.finish(points, energy, grad, steps, reason))
-}
-
-/// The step rule: accept a trial only if it does not raise the energy, then grow the step;
-/// otherwise halve it. Stops on gtol, max_steps, repeated rejections, or an energy that no
-/// longer falls by more than the backend's rounding level over STALL_WINDOW steps.
-fn step_rule(
-    engine: &mut dyn GdEngine,
-    tracker: &mut Tracker,
-    opts: &Options,
-    n: usize,
-    precision: f64,
-) -> Result<(usize, StopReason)> {
-    let now = engine.current();
-    let (mut energy, mut grad, gmax) = (now.energy, now.rel_grad, now.max_grad);
-    // First step: move the fastest point a tenth of the typical spacing.
-    let mut eta = if gmax > 0.0 {
-        0.1 * default_r0(n) / gmax
-    } else {
-        0.0
-    };
-    let (mut steps, mut rejects) = (0, 0);
-    let mut history = vec![energy];
-    tracker.evaluations = engine.evaluations();
-    tracker.record(0, energy, grad, eta);
+    let evals_before = tracker.evaluations;
+    let mut now = engine.current();
+    let (mut steps, mut rejects, mut unresolved) = (0, 0, 0);
+    tracker.evaluations = evals_before + engine.evaluations();
+    tracker.record(0, now.energy, now.rel_grad, delta);
     let reason = loop {
-        if grad <= opts.gtol {
+        if now.rel_grad <= opts.gtol {
             break StopReason::Converged;
         }
         if steps >= opts.max_steps {
             break StopReason::MaxSteps;
         }
-        if rejects >= MAX_REJECTS || eta == 0.0 {
-            break StopReason::NoProgress;
+        if rejects >= MAX_REJECTS || unresolved >= UNRESOLVED || now.max_grad == 0.0 {
+            break StopReason::Stalled;
         }
-        let e_new = engine.trial(eta)?.energy;
-        if e_new <= energy {
-            engine.accept();
-            (energy, grad) = (e_new, engine.current().rel_grad);
-            steps += 1;
-            rejects = 0;
-            tracker.evaluations = engine.evaluations();
-            tracker.record(steps, energy, grad, eta);
-            eta *= GROW;
-            history.push(energy);
-            if steps >= STALL_WINDOW
-                && history[steps - STALL_WINDOW] - energy <= precision * energy.abs()
-            {
-                break StopReason::NoProgress;
-            }
+        let trial = engine.trial(delta / now.max_grad)?;
+        tracker.evaluations = evals_before + engine.evaluations();
+        let noise = precision * now.energy.abs();
+        let diff = trial.energy - now.energy;
+        let fell = if diff.abs() > noise {
+            Some(diff < 0.0)
         } else {
-            eta *= SHRINK;
+            match (engine.trial_difference(), grad_error) {
+                (Some(d), Some(err)) if d.value.abs() > err * d.moved => Some(d.value < 0.0),
+                _ => None,
+            }
+        };
+        if fell == Some(true) {
+            engine.accept();
+            now = trial;
+            steps += 1;
+            (rejects, unresolved) = (0, 0);
+            tracker.record(steps, now.energy, now.rel_grad, delta);
+            delta *= GROW;
+        } else {
+            // A rise is never accepted; neither is a change within rounding.
+            delta *= SHRINK;
             rejects += 1;
+            unresolved = if fell.is_none() { unresolved + 1 } else { 0 };
         }
     };
-    Ok((steps, reason))
+    Ok(PhaseEnd {
+        x: engine.points()?,
+        energy: now.energy,
+        grad: now.rel_grad,
+        steps,
+        reason,
+        carry: Some(delta),
+    })
 }

@@ -7,9 +7,8 @@
 //! 0.8·|φ'(0)| — so f32 backends keep converging on their (accurate) gradients. Steps are
 //! capped so no point moves more than half the typical spacing.
 
-use super::{Evaluator, Options, Outcome, StopReason};
+use super::{Evaluator, Options, PhaseEnd, StopReason};
 use crate::error::Result;
-use crate::points::PointSet;
 use crate::potential::default_r0;
 use crate::sphere::{max_norm, project_tangent};
 use std::collections::VecDeque;
@@ -58,11 +57,16 @@ fn eval(
     Ok((e, rel))
 }
 
-pub(super) fn minimize(start: &PointSet, mut run: Evaluator, opts: &Options) -> Result<Outcome> {
-    let n = start.len();
+pub(super) fn minimize(
+    start: Vec<f64>,
+    mut run: Evaluator,
+    opts: &Options,
+    gamma0: Option<f64>,
+) -> Result<PhaseEnd> {
+    let n = start.len() / 3;
     let dim = 3 * n;
     let spacing = default_r0(n);
-    let mut y = start.to_flat();
+    let mut y = start;
     let (mut x, mut len, mut g) = (vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
     let (mut energy, mut grad) = eval(&mut run, &y, &mut x, &mut len, &mut g)?;
     let (mut y_new, mut x_new, mut len_new, mut g_new) =
@@ -71,6 +75,9 @@ pub(super) fn minimize(start: &PointSet, mut run: Evaluator, opts: &Options) -> 
     let mut d = vec![0.0; dim];
     let mut alpha = [0.0; HISTORY];
     let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad));
+    // Whether the memory was dropped since the last progress (a stall is final only then).
+    let mut restarted = false;
+    let mut last_gamma = gamma0.unwrap_or(0.0);
     run.tracker.record(0, energy, grad, 0.0);
     let reason = loop {
         if grad <= opts.gtol {
@@ -85,10 +92,13 @@ pub(super) fn minimize(start: &PointSet, mut run: Evaluator, opts: &Options) -> 
             alpha[k] = rho * dot(s, &d);
             d.iter_mut().zip(yk).for_each(|(di, v)| *di -= alpha[k] * v);
         }
-        let gamma = match history.back() {
-            Some((_, yk, rho)) => 1.0 / (rho * dot(yk, yk)),
-            None => 0.1 * spacing / max_norm(&g).max(f64::MIN_POSITIVE),
+        let gamma = match (history.back(), gamma0) {
+            (Some((_, yk, rho)), _) => 1.0 / (rho * dot(yk, yk)),
+            // The scale an earlier phase learned, until this one has its own.
+            (None, Some(g0)) if steps == 0 => g0,
+            (None, _) => 0.1 * spacing / max_norm(&g).max(f64::MIN_POSITIVE),
         };
+        last_gamma = gamma;
         d.iter_mut().for_each(|v| *v *= gamma);
         for (k, (s, yk, rho)) in history.iter().enumerate() {
             let beta = rho * dot(yk, &d);
@@ -131,7 +141,7 @@ pub(super) fn minimize(start: &PointSet, mut run: Evaluator, opts: &Options) -> 
         }
         let Some((e_new, rel_new)) = accepted else {
             if history.is_empty() {
-                break StopReason::NoProgress;
+                break StopReason::Stalled;
             }
             history.clear();
             continue;
@@ -154,17 +164,30 @@ pub(super) fn minimize(start: &PointSet, mut run: Evaluator, opts: &Options) -> 
         grad = rel_new;
         steps += 1;
         run.tracker.record(steps, energy, grad, t);
-        // Stalled at the backend's precision: neither the energy (beyond its rounding level)
-        // nor the best gradient (by 10 %) improved for STALL_STEPS steps.
+        // Stalled: neither the energy (beyond its rounding level) nor the best gradient (by
+        // 10 %) improved for STALL_STEPS steps. The first time, the curvature memory may be
+        // stale (gradients that fell by orders of magnitude, as after nearly coincident
+        // points): drop it and go on from −∇f.
         if energy < best.0 - 1e-3 * run.backend.precision() * energy.abs() || grad < 0.9 * best.1 {
             best = (best.0.min(energy), best.1.min(grad));
-            stalled = 0;
+            (stalled, restarted) = (0, false);
         } else {
             stalled += 1;
             if stalled >= STALL_STEPS {
-                break StopReason::NoProgress;
+                if restarted || history.is_empty() {
+                    break StopReason::Stalled;
+                }
+                history.clear();
+                (stalled, restarted) = (0, true);
             }
         }
     };
-    Ok(run.tracker.finish(x, energy, grad, steps, reason))
+    Ok(PhaseEnd {
+        x,
+        energy,
+        grad,
+        steps,
+        reason,
+        carry: (last_gamma > 0.0).then_some(last_gamma),
+    })
 }

@@ -3,14 +3,17 @@
 //! - `gd`: the paper's projected gradient descent with an adaptive step.
 //! - `lbfgs`: limited-memory BFGS on E(y/|y|), y ∈ R^{3N} unconstrained.
 //!
-//! Both stop when the largest tangential gradient, relative to the mean gradient norm (the
-//! "pressure" that pushes every point outward at equilibrium), falls below `gtol`; after
-//! `max_steps`; or when the energy stops decreasing within the backend's precision.
+//! A run is converged when the largest tangential gradient, relative to the mean gradient
+//! norm (the "pressure" that pushes every point outward at equilibrium), is ≤ `gtol`, and
+//! only then. f32 pair terms resolve that ratio only to ~1e-5 (V3, α = 7), so a run on an f32
+//! backend (`cpu`, `gpu`) that stops resolving progress goes on in f64 (`cpu-f64-simd`) from
+//! where it stands: mixed precision, each phase recorded in [`Outcome::phases`].
 
 mod gd;
+pub mod hessian;
 mod lbfgs;
 
-use crate::backend::{engine::checked_eval, Backend};
+use crate::backend::{cpu64::Fast64, engine::checked_eval, Backend, Precision};
 use crate::error::{Error, Result, Setting};
 use crate::points::PointSet;
 use std::time::Instant;
@@ -28,22 +31,32 @@ pub enum Method {
 }
 
 /// Default `gtol`. At 1e-6 the Thomson test set's energies agree with the published minima
-/// to 1e-13. The f32 backends resolve the relative gradient to about 1e-7 for Coulomb at
-/// small N but only ~2e-5 for V3 α = 7 at N = 4002; where gtol is below their resolution
-/// they stop with `NoProgress`, their energy at the minimum to ~1e-13 all the same.
+/// to 1e-13, and LP sets under V3 α = 7 have R ≤ 1e-9.
 pub const DEFAULT_GTOL: f64 = 1e-6;
 
 #[derive(Clone, Debug)]
 pub struct Options {
     pub method: Method,
+    /// The step limit of one run (all precisions together).
     pub max_steps: usize,
-    /// Stop when max_i |∇_t E_i| / mean_i |∇E_i| ≤ gtol.
+    /// Converged when max_i |∇_t E_i| / mean_i |∇E_i| ≤ gtol.
     pub gtol: f64,
     /// Best of this many runs: the given start, then `restarts − 1` uniformly random starts
     /// with seeds `seed`, `seed + 1`, …
     pub restarts: usize,
     pub seed: u64,
+    /// Finish in f64 where the backend's f32 pair terms stop resolving progress.
+    pub polish: bool,
+    /// At the end, the lowest [`HESSIAN_EIGENVALUES`] eigenvalues of the Hessian on the
+    /// tangent space (rotations excluded): a minimum or a saddle.
+    pub hessian: bool,
+    /// Where the end is a saddle, step along its most negative direction and optimize again,
+    /// up to this many times (implies `hessian`).
+    pub escapes: usize,
 }
+
+/// How many of the lowest Hessian eigenvalues a run reports.
+pub const HESSIAN_EIGENVALUES: usize = 3;
 
 impl Default for Options {
     fn default() -> Self {
@@ -53,6 +66,9 @@ impl Default for Options {
             gtol: DEFAULT_GTOL,
             restarts: 1,
             seed: 1,
+            polish: true,
+            hessian: false,
+            escapes: 0,
         }
     }
 }
@@ -73,17 +89,18 @@ pub enum StopReason {
     Converged,
     /// max_steps were taken.
     MaxSteps,
-    /// No step lowered the energy: the minimum is reached to the backend's precision.
-    NoProgress,
+    /// The energy no longer falls by more than its rounding level in f64, with the gradient
+    /// still above gtol (a very flat landscape, or a gtol below what f64 resolves).
+    Stalled,
 }
 
 impl std::fmt::Display for StopReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
-            StopReason::Converged => "converged (gradient below gtol)",
-            StopReason::MaxSteps => "reached --max-steps",
-            StopReason::NoProgress => {
-                "no further progress (minimum reached to the backend's precision)"
+            StopReason::Converged => "converged (relative gradient ≤ gtol)",
+            StopReason::MaxSteps => "reached the step limit before gtol",
+            StopReason::Stalled => {
+                "stalled above gtol: the energy no longer falls by more than f64 rounding"
             }
         })
     }
@@ -100,55 +117,91 @@ pub struct TraceRow {
     pub seconds: f64,
 }
 
+/// The steps and evaluations a run spent in one precision.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Phase {
+    /// What the pair terms were computed in.
+    pub precision: Precision,
+    pub backend: String,
+    pub steps: usize,
+    pub evaluations: usize,
+    pub seconds: f64,
+}
+
 #[derive(Clone, Debug)]
 pub struct Outcome {
     pub points: PointSet,
-    /// The backend's energy at `points`.
+    /// The last phase's energy at `points` (f64 after a polish).
     pub energy: f64,
     pub grad: f64,
     pub steps: usize,
+    /// Every evaluation of the run, the f32 phase's one-off f64 error probe included.
     pub evaluations: usize,
     pub reason: StopReason,
     /// Seconds of the whole call, restarts included.
     pub seconds: f64,
     /// The trace of the run that gave `points`.
     pub trace: Vec<TraceRow>,
+    /// That run's phases: one, or an f32 phase and its f64 polish (and again after each
+    /// escape from a saddle).
+    pub phases: Vec<Phase>,
+    /// The Hessian at `points`, where asked for.
+    pub hessian: Option<hessian::HessianReport>,
+    /// Saddles escaped from.
+    pub escapes: usize,
 }
 
-/// What one optimization evaluates with: a backend and the bookkeeping of the run.
-pub(crate) struct Evaluator<'a> {
+/// What one phase of a run evaluates with: a backend and the run's bookkeeping.
+pub(crate) struct Evaluator<'a, 'o> {
     pub backend: &'a mut dyn Backend,
-    pub tracker: Tracker<'a>,
+    pub tracker: &'a mut Tracker<'o>,
 }
 
-impl Evaluator<'_> {
+impl Evaluator<'_, '_> {
     pub fn eval(&mut self, x: &[f64], g: &mut [f64]) -> Result<f64> {
         self.tracker.evaluations += 1;
         checked_eval(self.backend, x, g)
     }
 }
 
-/// Evaluation counting and tracing, shared by both methods; every row goes to the observer.
-pub(crate) struct Tracker<'a> {
-    pub evaluations: usize,
-    pub trace: Vec<TraceRow>,
-    start: Instant,
-    observer: &'a mut dyn Observer,
+/// Where one phase ended.
+pub(crate) struct PhaseEnd {
+    /// The points (flat, unit vectors).
+    pub x: Vec<f64>,
+    pub energy: f64,
+    pub grad: f64,
+    pub steps: usize,
+    pub reason: StopReason,
+    /// The step scale to go on with: GD's step (the largest point move), L-BFGS's initial
+    /// inverse-Hessian scale γ.
+    pub carry: Option<f64>,
 }
 
-impl<'a> Tracker<'a> {
-    fn new(observer: &'a mut dyn Observer) -> Tracker<'a> {
+/// Evaluation counting and tracing across a run's phases; every row goes to the observer.
+pub(crate) struct Tracker<'o> {
+    pub evaluations: usize,
+    /// Steps of the earlier phases: rows are numbered across the run.
+    step_offset: usize,
+    pub trace: Vec<TraceRow>,
+    start: Instant,
+    observer: &'o mut dyn Observer,
+}
+
+impl<'o> Tracker<'o> {
+    fn new(observer: &'o mut dyn Observer) -> Tracker<'o> {
         Tracker {
             evaluations: 0,
+            step_offset: 0,
             trace: Vec::new(),
             start: Instant::now(),
             observer,
         }
     }
 
+    /// Records the state after `step` steps of the current phase.
     pub fn record(&mut self, step: usize, energy: f64, grad: f64, step_size: f64) {
         let row = TraceRow {
-            step,
+            step: self.step_offset + step,
             energy,
             grad,
             step_size,
@@ -157,26 +210,6 @@ impl<'a> Tracker<'a> {
         };
         self.trace.push(row);
         self.observer.on_step(&row);
-    }
-
-    fn finish(
-        self,
-        points: Vec<f64>,
-        energy: f64,
-        grad: f64,
-        steps: usize,
-        reason: StopReason,
-    ) -> Outcome {
-        Outcome {
-            points: PointSet::from_flat(&points),
-            energy,
-            grad,
-            steps,
-            evaluations: self.evaluations,
-            reason,
-            seconds: self.start.elapsed().as_secs_f64(),
-            trace: self.trace,
-        }
     }
 }
 
@@ -223,14 +256,7 @@ pub fn optimize_observed(
             random = crate::generate::random(start.len(), opts.seed + k as u64 - 1)?;
             &random
         };
-        let run = Evaluator {
-            backend: &mut *backend,
-            tracker: Tracker::new(&mut *observer),
-        };
-        let out = match opts.method {
-            Method::Gd => gd::minimize(s, run, opts)?,
-            Method::Lbfgs => lbfgs::minimize(s, run, opts)?,
-        };
+        let out = run_escaping(s, backend, opts, observer)?;
         if best.as_ref().is_none_or(|b| out.energy < b.energy) {
             best = Some(out);
         }
@@ -238,6 +264,208 @@ pub fn optimize_observed(
     let mut best = best.expect("at least one run");
     best.seconds = clock.elapsed().as_secs_f64();
     Ok(best)
+}
+
+/// [`run`], then the Hessian where asked for; from a saddle, a step down its most negative
+/// direction and another run, up to `opts.escapes` times.
+fn run_escaping(
+    start: &PointSet,
+    backend: &mut dyn Backend,
+    opts: &Options,
+    observer: &mut dyn Observer,
+) -> Result<Outcome> {
+    let mut out = run(start, backend, opts, observer)?;
+    if !(opts.hessian || opts.escapes > 0) {
+        return Ok(out);
+    }
+    let pot = backend.potential();
+    let lanczos = hessian::LanczosOptions::default();
+    loop {
+        let h =
+            hessian::lowest_eigenvalues(&out.points.points, &pot, HESSIAN_EIGENVALUES, &lanczos)?;
+        if h.negative == 0 || out.escapes >= opts.escapes || out.steps >= opts.max_steps {
+            out.hessian = Some(h);
+            return Ok(out);
+        }
+        let from = escape_step(&out.points, &h.lowest_vector, &pot);
+        let rest = Options {
+            max_steps: opts.max_steps - out.steps,
+            ..opts.clone()
+        };
+        let next = run(&from, backend, &rest, observer)?;
+        out = Outcome {
+            steps: out.steps + next.steps,
+            evaluations: out.evaluations + next.evaluations,
+            seconds: out.seconds + next.seconds,
+            trace: [out.trace, next.trace].concat(),
+            phases: [out.phases, next.phases].concat(),
+            escapes: out.escapes + 1,
+            ..next
+        };
+    }
+}
+
+/// The points moved along the tangent field `v` so the largest move is a tenth of the
+/// spacing, in whichever direction gives the lower f64 energy (at a saddle both go down to
+/// second order; the third order picks one).
+fn escape_step(points: &PointSet, v: &[f64], pot: &crate::potential::Potential) -> PointSet {
+    let x = points.to_flat();
+    let scale = 0.1 * crate::potential::default_r0(points.len())
+        / crate::sphere::max_norm(v).max(f64::MIN_POSITIVE);
+    let moved = |sign: f64| {
+        let mut y: Vec<f64> = x.iter().zip(v).map(|(a, b)| a + sign * scale * b).collect();
+        crate::sphere::normalize(&mut y);
+        PointSet::from_flat(&y)
+    };
+    let (plus, minus) = (moved(1.0), moved(-1.0));
+    let e = |s: &PointSet| crate::measure::energy::energy_and_min_distance(pot, &s.points).0;
+    if e(&plus) <= e(&minus) {
+        plus
+    } else {
+        minus
+    }
+}
+
+/// One run from one start: the backend's phase, then the f64 polish where it is needed.
+fn run(
+    start: &PointSet,
+    backend: &mut dyn Backend,
+    opts: &Options,
+    observer: &mut dyn Observer,
+) -> Result<Outcome> {
+    let mut tracker = Tracker::new(observer);
+    let mut phases = Vec::new();
+    let x = start.to_flat();
+    let polish = opts.polish && backend.pair_precision() == Precision::F32;
+    let mut exact = Fast64::new(backend.potential());
+    // An f32 phase goes on while its gradient means something: down to a few times its
+    // error, measured once at the start against f64.
+    let (fast_opts, errors) = if polish {
+        let e = gradient_errors(backend, &mut exact, &x)?;
+        tracker.evaluations += 2;
+        let o = Options {
+            gtol: opts.gtol.max(FLOOR_MARGIN * e.rel_tangential),
+            ..opts.clone()
+        };
+        (o, Some(e))
+    } else {
+        (opts.clone(), None)
+    };
+    // GD's trapezoid differences are trusted beyond the measured gradient error; with f64
+    // pair terms that error is rounding, far below any difference the energies miss.
+    let fast_error = match (errors, backend.pair_precision()) {
+        (Some(e), _) => Some(FLOOR_MARGIN * e.abs_f32),
+        (None, Precision::F64) => Some(0.0),
+        (None, Precision::F32) => None,
+    };
+    let mut end = phase(
+        backend,
+        &mut tracker,
+        &mut phases,
+        x,
+        &fast_opts,
+        (None, fast_error),
+    )?;
+    if polish && end.grad > opts.gtol && end.reason != StopReason::MaxSteps {
+        tracker.step_offset = end.steps;
+        let rest = Options {
+            max_steps: opts.max_steps - end.steps,
+            ..opts.clone()
+        };
+        let before = end.steps;
+        let f64_error = errors.map(|e| FLOOR_MARGIN * e.abs_f64);
+        end = phase(
+            &mut exact,
+            &mut tracker,
+            &mut phases,
+            end.x,
+            &rest,
+            (end.carry, f64_error),
+        )?;
+        end.steps += before;
+    }
+    Ok(Outcome {
+        points: PointSet::from_flat(&end.x),
+        energy: end.energy,
+        grad: end.grad,
+        steps: end.steps,
+        evaluations: tracker.evaluations,
+        reason: end.reason,
+        seconds: tracker.start.elapsed().as_secs_f64(),
+        trace: tracker.trace,
+        phases,
+        hessian: None,
+        escapes: 0,
+    })
+}
+
+/// Safety factor on measured gradient errors: an f32 phase hands over to f64 at this many
+/// times its relative-gradient error, and trapezoid differences count beyond this many
+/// times their error bound.
+const FLOOR_MARGIN: f64 = 4.0;
+
+/// How wrong an f32 backend's gradient is, measured once against f64 at the start.
+#[derive(Clone, Copy, Debug)]
+struct GradientErrors {
+    /// max_i |∇_t E_i − ∇_t E_i^(f64)| / mean_i |∇E_i^(f64)|: below this, the relative
+    /// gradient is noise.
+    rel_tangential: f64,
+    /// max_i |∇E_i − ∇E_i^(f64)|.
+    abs_f32: f64,
+    /// The f64 kernel's own rounding: its precision times max_i |∇E_i^(f64)|.
+    abs_f64: f64,
+}
+
+fn gradient_errors(
+    fast: &mut dyn Backend,
+    exact: &mut dyn Backend,
+    x: &[f64],
+) -> Result<GradientErrors> {
+    use crate::sphere::{max_norm, project_tangent};
+    let (mut g, mut g64) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+    checked_eval(fast, x, &mut g)?;
+    checked_eval(exact, x, &mut g64)?;
+    let diff = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p - q).collect() };
+    let mean = g64
+        .chunks_exact(3)
+        .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+        .sum::<f64>()
+        / (x.len() / 3) as f64;
+    let abs_f32 = max_norm(&diff(&g, &g64));
+    let abs_f64 = exact.precision() * max_norm(&g64);
+    project_tangent(x, &mut g);
+    project_tangent(x, &mut g64);
+    Ok(GradientErrors {
+        rel_tangential: max_norm(&diff(&g, &g64)) / mean.max(f64::MIN_POSITIVE),
+        abs_f32,
+        abs_f64,
+    })
+}
+
+/// Runs the method on one backend from `x`, and records the phase.
+fn phase(
+    backend: &mut dyn Backend,
+    tracker: &mut Tracker,
+    phases: &mut Vec<Phase>,
+    x: Vec<f64>,
+    opts: &Options,
+    (carry, grad_error): (Option<f64>, Option<f64>),
+) -> Result<PhaseEnd> {
+    let (clock, evals) = (Instant::now(), tracker.evaluations);
+    let (precision, name) = (backend.pair_precision(), backend.name());
+    let ev = Evaluator { backend, tracker };
+    let end = match opts.method {
+        Method::Gd => gd::minimize(x, ev, opts, carry, grad_error)?,
+        Method::Lbfgs => lbfgs::minimize(x, ev, opts, carry)?,
+    };
+    phases.push(Phase {
+        precision,
+        backend: name,
+        steps: end.steps,
+        evaluations: tracker.evaluations - evals,
+        seconds: clock.elapsed().as_secs_f64(),
+    });
+    Ok(end)
 }
 
 /// Writes `--trace` rows as CSV (atomically).

@@ -1,7 +1,8 @@
 //! The summary of one optimization (`optimize`, `run`), verified in f64.
 
 use crate::measure::energy::energy_and_min_distance;
-use crate::optimize::{Method, Outcome, StopReason};
+use crate::optimize::hessian::HessianReport;
+use crate::optimize::{Method, Outcome, Phase, StopReason};
 use crate::points::PointSet;
 use crate::potential::{Kind, Potential};
 
@@ -20,12 +21,22 @@ pub struct RunSummary {
     pub energy_backend: f64,
     pub energy_start: f64,
     pub min_distance: f64,
+    /// The relative tangential gradient reached, and the target.
     pub grad: f64,
+    pub gtol: f64,
     pub steps: usize,
     pub evaluations: usize,
     pub stop: StopReason,
+    /// Seconds of the whole run: optimization (every phase and restart) and f64 verification.
     pub seconds: f64,
     pub restarts: usize,
+    /// Steps and evaluations per precision of the pair terms (f32, then the f64 polish).
+    pub phases: Vec<Phase>,
+    /// The lowest Hessian eigenvalues at the result (with --hessian).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hessian: Option<HessianReport>,
+    /// Saddles escaped from (with --escape).
+    pub escapes: usize,
 }
 
 impl RunSummary {
@@ -37,7 +48,7 @@ impl RunSummary {
         pot: &Potential,
         method: Method,
         backend: String,
-        restarts: usize,
+        (gtol, restarts): (f64, usize),
         out: &Outcome,
     ) -> RunSummary {
         let clock = std::time::Instant::now();
@@ -56,17 +67,21 @@ impl RunSummary {
             energy_start,
             min_distance,
             grad: out.grad,
+            gtol,
             steps: out.steps,
             evaluations: out.evaluations,
             stop: out.reason,
             seconds: out.seconds + clock.elapsed().as_secs_f64(),
             restarts,
+            phases: out.phases.clone(),
+            hessian: out.hessian.clone(),
+            escapes: out.escapes,
         }
     }
 
     /// The summary as a two-column table.
     pub fn table(&self) -> String {
-        super::key_values(&[
+        let mut rows = vec![
             ("start", self.start.clone()),
             ("points", self.n.to_string()),
             (
@@ -80,13 +95,49 @@ impl RunSummary {
             ("energy (f64)", format!("{:.12e}", self.energy)),
             ("energy at start", format!("{:.12e}", self.energy_start)),
             ("min distance", format!("{:.12}", self.min_distance)),
-            ("rel. gradient", format!("{:.2e}", self.grad)),
+            (
+                "rel. gradient",
+                format!("{:.2e} (gtol {:.0e})", self.grad, self.gtol),
+            ),
             (
                 "steps / evals",
                 format!("{} / {}", self.steps, self.evaluations),
             ),
+            ("precision", self.phases_line()),
             ("stopped", self.stop.to_string()),
             ("time", format!("{:.3} s", self.seconds)),
-        ])
+        ];
+        if let Some(h) = &self.hessian {
+            let kind = if h.negative > 0 {
+                format!("a saddle: {} negative direction(s)", h.negative)
+            } else if h.is_minimum {
+                "a minimum".to_string()
+            } else {
+                "undecided: the eigenvalues did not converge".to_string()
+            };
+            let ev: Vec<String> = h.eigenvalues.iter().map(|e| format!("{e:.6e}")).collect();
+            rows.push((
+                "Hessian",
+                format!("{kind}; lowest eigenvalues {}", ev.join(", ")),
+            ));
+            rows.push(("escapes", self.escapes.to_string()));
+        }
+        super::key_values(&rows)
+    }
+
+    /// "f32 on cpu (avx512): 70 steps / 74 evals, then f64 on …: 12 / 14".
+    fn phases_line(&self) -> String {
+        let parts: Vec<String> = self
+            .phases
+            .iter()
+            .map(|p| {
+                format!(
+                    "{:?} on {}: {} steps / {} evals",
+                    p.precision, p.backend, p.steps, p.evaluations
+                )
+                .to_lowercase()
+            })
+            .collect();
+        parts.join(", then ")
     }
 }

@@ -4,7 +4,7 @@
 
 pub mod context;
 
-use super::{Backend, GdEngine, GdState};
+use super::{Backend, GdEngine, GdState, Precision};
 use crate::error::{GpuError, Result};
 use crate::potential::{Potential, Scaled};
 use crate::sphere::split_f32;
@@ -57,6 +57,7 @@ struct Buffers {
 /// and its device GD engine.
 struct Kernels {
     gpu: Gpu,
+    pot: Potential,
     scaled: Scaled,
     wg: u32,
     forces: wgpu::ComputePipeline,
@@ -113,6 +114,7 @@ impl GpuBackend {
             reduce_partials: gpu.pipeline(&reduce_mod, "reduce_partials", &[]),
             step: gpu.pipeline(&step_mod, "step", &constants),
             gpu,
+            pot,
             scaled,
             wg,
             pot_params,
@@ -425,6 +427,14 @@ impl Backend for GpuBackend {
 
     fn precision(&self) -> f64 {
         1e-7
+    }
+
+    fn potential(&self) -> Potential {
+        self.k.pot
+    }
+
+    fn pair_precision(&self) -> Precision {
+        Precision::F32
     }
 
     fn gd_engine(&mut self, start: &[f64]) -> Option<Result<Box<dyn GdEngine>>> {
