@@ -52,7 +52,7 @@ pub enum Precision {
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum BackendKind {
-    /// A hardware GPU when one is present, else `cpu`.
+    /// A hardware GPU when one is present (f32, finished in f64), else `cpu-f64-simd`.
     Auto,
     /// Fast mixed precision: f32 pair terms (double-f32 coordinate differences), f64 sums,
     /// AVX-512 / AVX2 / portable SIMD chosen at run time, all cores.
@@ -94,10 +94,14 @@ pub fn make_with(
         BackendKind::Auto if gpu_opts.adapter.is_some() => {
             Box::new(gpu::GpuBackend::new(pot, gpu_opts)?)
         }
-        // A hardware GPU if one is found (adapters are enumerated once), else the fast CPU path.
+        // A hardware GPU if one is found (adapters are enumerated once), else f64 SIMD on the
+        // CPU: it reaches converged minima as fast as the mixed-precision `cpu` path (one f64
+        // evaluation costs ~2 f32 ones, and the f32 phase's last steps are wasted at its
+        // floor), and f32 rounding breaks the symmetry of symmetric starts (LP: R ≈ 1e-7
+        // instead of 1e-11) or tips GD into another basin (PCS). BENCHMARKS.md has numbers.
         BackendKind::Auto => match gpu::pick_adapter(gpu_opts, true) {
             Ok(a) => Box::new(gpu::GpuBackend::on(pot, &a, gpu_opts)?),
-            Err(_) => Box::new(cpu::Fast::new(pot)),
+            Err(_) => Box::new(cpu64::Fast64::new(pot)),
         },
         BackendKind::Cpu => Box::new(cpu::Fast::new(pot)),
         BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),

@@ -44,8 +44,9 @@ impl PotentialArgs {
 /// --backend, --adapter.
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
-    /// Where energies and gradients are computed: cpu (fast f32 SIMD, all cores), cpu-f64
-    /// (the reference), gpu (WGSL through wgpu), auto (a hardware GPU if present, else cpu).
+    /// Where energies and gradients are computed: cpu-f64-simd (f64 SIMD, all cores), cpu
+    /// (f32 SIMD, finished in f64), cpu-f64 (the scalar reference), gpu (WGSL through wgpu,
+    /// finished in f64 on the CPU), auto (a hardware GPU if present, else cpu-f64-simd).
     #[arg(long, value_enum, default_value_t = BackendKind::Auto, global = true)]
     pub backend: BackendKind,
     #[command(flatten)]
