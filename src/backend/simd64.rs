@@ -84,7 +84,6 @@ trait Lanes64: Copy {
     /// c − a·b
     unsafe fn fnma(a: Self, b: Self, c: Self) -> Self;
     unsafe fn min(a: Self, b: Self) -> Self;
-    unsafe fn max(a: Self, b: Self) -> Self;
     /// 1/√a to about 1 ulp.
     unsafe fn rsqrt(a: Self) -> Self;
     /// `v` where `a > t`, else 0 (a select, so NaN or ∞ in `v` does not leak).
@@ -92,7 +91,7 @@ trait Lanes64: Copy {
     /// `v` where `lo < a < hi`, else 0.
     unsafe fn keep_between(a: Self, lo: Self, hi: Self, v: Self) -> Self;
     unsafe fn sum(a: Self) -> f64;
-    /// (k, 2^k) with k = round(x), for x in [−1100, 1024]; 2^k is garbage for k < −1022.
+    /// (k, 2^k) with k = round(x), for x ≤ 1024; garbage for k < −1022 (and |x| ≥ 2^51).
     unsafe fn round_pow2(x: Self) -> (Self, Self);
     /// (e, m) with a = m · 2^e and m in [√½, √2), for finite normal a > 0.
     unsafe fn split(a: Self) -> (Self, Self);
@@ -100,7 +99,8 @@ trait Lanes64: Copy {
     /// 2^x to ~1 ulp; 0 below 2^−1022 (no subnormals), ∞ from 2^1024.
     #[inline(always)]
     unsafe fn exp2(x: Self) -> Self {
-        let x = Self::max(Self::min(x, Self::splat(1024.0)), Self::splat(-1100.0));
+        // Only the top needs a clamp: whatever garbage far below −1022 gives is masked.
+        let x = Self::min(x, Self::splat(1024.0));
         let (k, p2k) = Self::round_pow2(x);
         let f = Self::sub(x, k);
         let mut p = Self::splat(EXP2[0]);
@@ -239,10 +239,6 @@ impl Lanes64 for Portable {
         Self::zip(a, b, |x, y| if x < y { x } else { y })
     }
     #[inline(always)]
-    unsafe fn max(a: Self, b: Self) -> Self {
-        Self::zip(a, b, |x, y| if x > y { x } else { y })
-    }
-    #[inline(always)]
     unsafe fn rsqrt(a: Self) -> Self {
         // Correctly rounded sqrt and div: ≤ 1 ulp, no refinement needed.
         Self::map(a, |x| 1.0 / x.sqrt())
@@ -357,10 +353,6 @@ mod x86 {
             Avx512(_mm512_min_pd(a.0, b.0))
         }
         #[inline(always)]
-        unsafe fn max(a: Self, b: Self) -> Self {
-            Avx512(_mm512_max_pd(a.0, b.0))
-        }
-        #[inline(always)]
         unsafe fn rsqrt(a: Self) -> Self {
             refine_rsqrt(a, Avx512(_mm512_rsqrt14_pd(a.0)), &RSQRT_P3)
         }
@@ -454,10 +446,6 @@ mod x86 {
         #[inline(always)]
         unsafe fn min(a: Self, b: Self) -> Self {
             Avx2(_mm256_min_pd(a.0, b.0))
-        }
-        #[inline(always)]
-        unsafe fn max(a: Self, b: Self) -> Self {
-            Avx2(_mm256_max_pd(a.0, b.0))
         }
         #[inline(always)]
         unsafe fn rsqrt(a: Self) -> Self {
@@ -883,7 +871,7 @@ mod tests {
             assert!(worst < 2.0, "exp2 {}: {worst} ulp", isa.name());
         });
         // The edges: underflow to 0, overflow to ∞, exact powers of two.
-        let xs = [-1100.0, -1023.0, -1021.0, -0.5, 0.0, 0.5, 1023.0, 1025.0];
+        let xs = [-1e300, -1023.0, -1021.0, -0.5, 0.0, 0.5, 1023.0, 1025.0];
         each_isa(&xs, exp2_on, |isa, ys| {
             assert_eq!(ys[0], 0.0, "{}", isa.name());
             assert_eq!(ys[1], 0.0, "{}", isa.name());
@@ -891,6 +879,11 @@ mod tests {
             assert_eq!(ys[4], 1.0, "{}", isa.name());
             assert_eq!(ys[6], 2f64.powi(1023), "{}", isa.name());
             assert_eq!(ys[7], f64::INFINITY, "{}", isa.name());
+        });
+        // Far below the range the lanes hold garbage until the final select zeroes them.
+        let xs = [f64::NEG_INFINITY, -1e20, -3000.0, -1022.5];
+        each_isa(&xs, exp2_on, |isa, ys| {
+            assert_eq!(ys, &[0.0; 4], "{}", isa.name())
         });
     }
 
