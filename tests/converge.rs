@@ -31,7 +31,12 @@ fn default_backend_lbfgs_reaches_the_reference_minimum() {
             let opts = Options::default();
             let out = minimize(&set, BackendKind::Auto, pot, &opts);
             let what = format!("LP({m},{n}) {kind}");
-            assert_eq!(out.reason, StopReason::Converged, "{what}: {:?}", out.phases);
+            assert_eq!(
+                out.reason,
+                StopReason::Converged,
+                "{what}: {:?}",
+                out.phases
+            );
             assert!(out.grad <= 1e-6, "{what}: {}", out.grad);
             let reference = minimize(&set, BackendKind::CpuF64, pot, &opts);
             assert_eq!(reference.reason, StopReason::Converged);
@@ -65,10 +70,18 @@ fn default_backend_gd_reaches_the_reference_minimum() {
         let out = minimize(&set, BackendKind::Auto, pot, &opts);
         let reference = minimize(&set, BackendKind::CpuF64, pot, &opts);
         let what = format!("N={} {kind}", set.len());
-        assert_eq!(out.reason, StopReason::Converged, "{what}: {:?}", out.phases);
+        assert_eq!(
+            out.reason,
+            StopReason::Converged,
+            "{what}: {:?}",
+            out.phases
+        );
         assert_eq!(reference.reason, StopReason::Converged, "{what}");
         let (e, e_ref) = (f64_energy(&pot, &out), f64_energy(&pot, &reference));
-        assert!(((e - e_ref) / e_ref).abs() <= 1e-10, "{what}: {e} vs {e_ref}");
+        assert!(
+            ((e - e_ref) / e_ref).abs() <= 1e-10,
+            "{what}: {e} vs {e_ref}"
+        );
         let (s, s_ref) = (
             first_peak_std_over_mean(&out.points),
             first_peak_std_over_mean(&reference.points),
@@ -85,7 +98,11 @@ fn mixed_precision_records_its_phases() {
     let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
     let out = minimize(&set, BackendKind::Cpu, pot, &Options::default());
     assert_eq!(out.reason, StopReason::Converged);
-    let p: Vec<String> = out.phases.iter().map(|p| format!("{:?}", p.precision)).collect();
+    let p: Vec<String> = out
+        .phases
+        .iter()
+        .map(|p| format!("{:?}", p.precision))
+        .collect();
     assert_eq!(p, ["F32", "F64"], "{:?}", out.phases);
     assert_eq!(out.steps, out.phases.iter().map(|p| p.steps).sum::<usize>());
     // Without the polish the same run stops honestly short of gtol.
@@ -128,7 +145,12 @@ fn degenerate_start_reaches_a_stationary_point_on_every_backend() {
             };
             let out = minimize(&start, kind, pot, &opts);
             let what = format!("{kind:?} {method:?}");
-            assert_eq!(out.reason, StopReason::Converged, "{what}: grad {}", out.grad);
+            assert_eq!(
+                out.reason,
+                StopReason::Converged,
+                "{what}: grad {}",
+                out.grad
+            );
             let e = f64_energy(&pot, &out);
             let h = out.hessian.as_ref().unwrap();
             if (e - SQUARE).abs() < 1e-9 {

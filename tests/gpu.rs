@@ -7,7 +7,7 @@ use unisphere::backend::gpu::{self, context::wgsl, GpuBackend, GpuOptions};
 use unisphere::backend::{make, reference, Backend, BackendKind};
 use unisphere::generate;
 use unisphere::measure::energy::energy_and_min_distance;
-use unisphere::optimize::{optimize, Method, Options};
+use unisphere::optimize::{optimize, Method, Options, StopReason};
 use unisphere::potential::{Kind, Potential};
 
 const KINDS: [Kind; 4] = [Kind::V1, Kind::V2, Kind::V3, Kind::V4];
@@ -118,7 +118,7 @@ fn gpu_large_n_matches_sampled_reference_rows() {
 }
 
 /// A whole optimization on the GPU (GD on the device, and L-BFGS driven from the host)
-/// reaches cpu-f64's minimum: energy to 1e-6, first-peak STD/mean to 2e-5.
+/// reaches cpu-f64's minimum, converged to gtol: energy to 1e-9, first-peak STD/mean to 2e-5.
 #[test]
 fn gpu_optimization_reaches_the_reference_minimum() {
     for (m, n) in [(2, 1), (3, 2)] {
@@ -144,10 +144,18 @@ fn gpu_optimization_reaches_the_reference_minimum() {
                     },
                 )
                 .unwrap();
+                // The f32 device phase, then the f64 polish on the host: converged for real.
+                assert_eq!(
+                    out.reason,
+                    StopReason::Converged,
+                    "LP({m},{n}) {kind} {method:?}: {:?}",
+                    out.phases
+                );
+                assert!(out.grad <= 1e-6);
                 let (e, _) = energy_and_min_distance(&pot, &out.points.points);
                 let peak = first_peak_std_over_mean(&out.points);
                 assert!(
-                    ((e - e_ref) / e_ref).abs() < 1e-6,
+                    ((e - e_ref) / e_ref).abs() < 1e-9,
                     "LP({m},{n}) {kind} {method:?}: {e} vs {e_ref}"
                 );
                 assert!(
@@ -159,7 +167,8 @@ fn gpu_optimization_reaches_the_reference_minimum() {
     }
 }
 
-/// GD on the device reads back 16 bytes per trial step, and the point set once at the end.
+/// GD on the device reads back 16 bytes per trial step, and the point set once at the end
+/// (the device phase alone: no f64 polish, whose error probe reads one gradient back).
 #[test]
 fn device_gd_does_not_read_points_back_per_step() {
     let set = generate::lp(5, 5).unwrap();
@@ -172,6 +181,7 @@ fn device_gd_does_not_read_points_back_per_step() {
             method: Method::Gd,
             max_steps: 30,
             gtol: 0.0,
+            polish: false,
             ..Default::default()
         },
     )
@@ -276,6 +286,7 @@ fn bench_json_has_the_documented_keys() {
             "alpha",
             "pairs_per_second",
             "seconds_per_eval",
+            "precision",
         ] {
             assert!(r.get(key).is_some(), "missing {key} in {r}");
         }
@@ -291,6 +302,11 @@ fn bench_json_has_the_documented_keys() {
         .map(|r| r["backend"].as_str().unwrap())
         .collect();
     assert_eq!(backends, ["cpu-f64", "cpu-f64", "cpu", "cpu", "gpu", "gpu"]);
+    let precisions: Vec<&str> = rows
+        .iter()
+        .map(|r| r["precision"].as_str().unwrap())
+        .collect();
+    assert_eq!(precisions, ["f64", "f64", "f32", "f32", "f32", "f32"]);
 }
 
 /// The WGSL structs the host fills have the Rust structs' sizes and member offsets (naga's

@@ -3,10 +3,10 @@
 use super::args::{AdapterArgs, Explain, PotentialArgs};
 use clap::Args;
 use std::time::Instant;
-use unisphere::backend::BackendKind;
+use unisphere::backend::{BackendKind, Precision};
 use unisphere::generate;
 use unisphere::measure::energy::energy_and_min_distance;
-use unisphere::optimize::{self, Method, Options};
+use unisphere::optimize::{self, Method, Options, Phase, StopReason};
 use unisphere::potential::Kind;
 use unisphere::report::{self, Table};
 
@@ -16,16 +16,20 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [1024usize, 4096, 16384, 65536])]
     pub n: Vec<usize>,
     /// Backends to compare (comma-separated; gpu needs a Vulkan, Metal or DX12 adapter).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [BackendKind::CpuF64, BackendKind::Cpu, BackendKind::Gpu])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [BackendKind::CpuF64, BackendKind::CpuF64Simd, BackendKind::Cpu, BackendKind::Gpu])]
     pub backends: Vec<BackendKind>,
     #[command(flatten)]
     pub potential: PotentialArgs,
     /// Skip a (backend, N) whose first evaluation takes longer than this many seconds.
     #[arg(long, default_value_t = 20.0)]
     pub max_seconds: f64,
-    /// Also time a whole minimization from LP(20,0), N = 4002, per backend.
+    /// Also time a whole minimization from LP(20,0), N = 4002, per backend, to gtol 1e-6
+    /// (f32 backends finish in f64); --method picks L-BFGS or GD.
     #[arg(long)]
     pub minimum: bool,
+    /// The method of --minimum.
+    #[arg(long, value_enum, default_value_t = Method::Lbfgs)]
+    pub method: Method,
     #[command(flatten)]
     pub adapter: AdapterArgs,
     /// Print the rows as JSON ({"results": [...], "minimum": [...]}).
@@ -40,6 +44,8 @@ struct Row {
     n: usize,
     potential: Kind,
     alpha: f64,
+    /// What the pair terms are computed in: "f32" or "f64".
+    precision: Precision,
     /// Distinct pairs N(N−1)/2 of the energy sum per second of one energy+gradient evaluation.
     pairs_per_second: f64,
     seconds_per_eval: f64,
@@ -53,11 +59,16 @@ struct Row {
 #[derive(serde::Serialize)]
 struct Minimum {
     backend: String,
+    method: Method,
     n: usize,
     energy: f64,
+    grad: f64,
+    stop: StopReason,
     steps: usize,
     evaluations: usize,
     seconds: f64,
+    /// Steps and evaluations per precision.
+    phases: Vec<Phase>,
 }
 
 pub fn run(a: BenchArgs) -> anyhow::Result<()> {
@@ -122,6 +133,7 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
                 n,
                 potential: pot.kind,
                 alpha: pot.alpha,
+                precision: b.pair_precision(),
                 pairs_per_second: (n as f64) * (n as f64 - 1.0) / 2.0 / per_eval,
                 seconds_per_eval: per_eval,
                 timer,
@@ -132,15 +144,24 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
             let set = generate::lp(20, 0).explained()?;
             let pot = a.potential.build(set.len())?;
             if let Ok(mut b) = a.adapter.build(kind, pot) {
-                let out = optimize::optimize(&set, b.as_mut(), &Options::default()).explained()?;
+                let opts = Options {
+                    method: a.method,
+                    max_steps: 100_000,
+                    ..Default::default()
+                };
+                let out = optimize::optimize(&set, b.as_mut(), &opts).explained()?;
                 let (energy, _) = energy_and_min_distance(&pot, &out.points.points);
                 minima.push(Minimum {
                     backend: b.name(),
+                    method: a.method,
                     n: set.len(),
                     energy,
+                    grad: out.grad,
+                    stop: out.reason,
                     steps: out.steps,
                     evaluations: out.evaluations,
                     seconds: out.seconds,
+                    phases: out.phases,
                 });
             }
         }
@@ -152,10 +173,19 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let mut t = Table::new(["backend", "N", "pairs/s", "s/eval", "timer", "s/GD step"]);
+    let mut t = Table::new([
+        "backend",
+        "precision",
+        "N",
+        "pairs/s",
+        "s/eval",
+        "timer",
+        "s/GD step",
+    ]);
     for r in &rows {
         t.row([
             r.device.clone(),
+            format!("{:?}", r.precision).to_lowercase(),
             r.n.to_string(),
             format!("{:.3e}", r.pairs_per_second),
             format!("{:.4e}", r.seconds_per_eval),
@@ -171,8 +201,9 @@ pub fn run(a: BenchArgs) -> anyhow::Result<()> {
     );
     for m in &minima {
         println!(
-            "time to minimum, LP(20,0) N = {}: {} {:.3} s, {} steps, {} evaluations, E = {:.12e}",
-            m.n, m.backend, m.seconds, m.steps, m.evaluations, m.energy
+            "time to minimum, LP(20,0) N = {}, {:?}: {} {:.3} s, {} steps, {} evaluations, \
+             rel. gradient {:.2e} ({}), E = {:.12e}",
+            m.n, m.method, m.backend, m.seconds, m.steps, m.evaluations, m.grad, m.stop, m.energy
         );
     }
     Ok(())

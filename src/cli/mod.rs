@@ -54,7 +54,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Optimize(a) => optimize::run_optimize(a),
-        Command::Run(a) => optimize::run_run(a),
+        Command::Run(a) => optimize::run_generated(a),
         Command::Measure(a) => measure::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Devices(a) => devices::run(a),

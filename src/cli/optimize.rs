@@ -85,7 +85,7 @@ pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
     optimize_and_report(&start, &what, &a.opts, a.output.as_deref())
 }
 
-pub fn run_run(a: RunArgs) -> anyhow::Result<()> {
+pub fn run_generated(a: RunArgs) -> anyhow::Result<()> {
     let (start, what, out) = a.generator.build()?;
     optimize_and_report(&start, &what, &a.opts, out.output.as_deref()).context("optimizing")
 }

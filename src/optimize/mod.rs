@@ -256,7 +256,7 @@ pub fn optimize_observed(
             random = crate::generate::random(start.len(), opts.seed + k as u64 - 1)?;
             &random
         };
-        let out = run_escaping(s, backend, opts, observer)?;
+        let out = descend_escaping(s, backend, opts, observer)?;
         if best.as_ref().is_none_or(|b| out.energy < b.energy) {
             best = Some(out);
         }
@@ -266,15 +266,15 @@ pub fn optimize_observed(
     Ok(best)
 }
 
-/// [`run`], then the Hessian where asked for; from a saddle, a step down its most negative
+/// [`descend`], then the Hessian where asked for; from a saddle, a step down its most negative
 /// direction and another run, up to `opts.escapes` times.
-fn run_escaping(
+fn descend_escaping(
     start: &PointSet,
     backend: &mut dyn Backend,
     opts: &Options,
     observer: &mut dyn Observer,
 ) -> Result<Outcome> {
-    let mut out = run(start, backend, opts, observer)?;
+    let mut out = descend(start, backend, opts, observer)?;
     if !(opts.hessian || opts.escapes > 0) {
         return Ok(out);
     }
@@ -292,7 +292,7 @@ fn run_escaping(
             max_steps: opts.max_steps - out.steps,
             ..opts.clone()
         };
-        let next = run(&from, backend, &rest, observer)?;
+        let next = descend(&from, backend, &rest, observer)?;
         out = Outcome {
             steps: out.steps + next.steps,
             evaluations: out.evaluations + next.evaluations,
@@ -327,7 +327,7 @@ fn escape_step(points: &PointSet, v: &[f64], pot: &crate::potential::Potential) 
 }
 
 /// One run from one start: the backend's phase, then the f64 polish where it is needed.
-fn run(
+fn descend(
     start: &PointSet,
     backend: &mut dyn Backend,
     opts: &Options,
