@@ -197,3 +197,26 @@ fn f64_simd_backend_runs_the_isa_asked_for() {
         }
     }
 }
+
+/// The trapezoid-rule energy difference GD decides with where the energies cannot tell
+/// equals the directly computed f64 difference where that is resolvable, to third order.
+#[test]
+fn trapezoid_difference_equals_the_energy_difference() {
+    use unisphere::backend::{reference::Reference, GdEngine, HostEngine};
+    let set = generate::random(300, 5).unwrap();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
+    let mut r = Reference::new(pot);
+    let mut engine = HostEngine::new(&mut r, set.to_flat()).unwrap();
+    let now = engine.current();
+    let mut errors = Vec::new();
+    for move_size in [1e-3, 1e-4] {
+        let trial = engine.trial(move_size * pot.r0 / now.max_grad).unwrap();
+        let direct = trial.energy - now.energy;
+        let d = engine.trial_difference().unwrap();
+        assert!(direct < 0.0 && d.value < 0.0);
+        errors.push(((d.value - direct) / direct).abs());
+    }
+    // Third order in the step: ten times shorter, ~100 times more accurate relative to ΔE.
+    assert!(errors[0] < 0.1, "{errors:?}");
+    assert!(errors[1] < errors[0] / 30.0, "{errors:?}");
+}

@@ -133,11 +133,20 @@ fn lbfgs_and_gd_agree_and_gd_never_accepts_an_increase() {
                 ((e_g - e_l) / e_l).abs() < tol,
                 "{kind} {backend:?}: gd {e_g} vs lbfgs {e_l}"
             );
+            // Within a phase (a new phase repeats its first step's number), each accepted
+            // step lowers the energy; the backend's own energies may show a change within
+            // their rounding level where the trapezoid difference decided.
+            let noise = make(backend, pot).unwrap().precision();
             for w in og.trace.windows(2) {
+                if w[1].step == w[0].step {
+                    continue;
+                }
                 assert!(
-                    w[1].energy <= w[0].energy,
-                    "gd accepted an increase at step {}",
-                    w[1].step
+                    w[1].energy <= w[0].energy + noise * w[0].energy.abs(),
+                    "{backend:?}: gd accepted an increase at step {}: {} → {}",
+                    w[1].step,
+                    w[0].energy,
+                    w[1].energy
                 );
             }
             assert!(
