@@ -69,7 +69,8 @@ fn errors(pot: &Potential, isa: Isa64, x: &[f64], (e_ref, g_ref): &(f64, Vec<f64
 #[test]
 fn matches_reference_on_random_sets() {
     let isas = isas();
-    let mut worst = vec![(0.0f64, 0.0f64); isas.len()];
+    // Per ISA: the largest energy and gradient errors and where they occurred.
+    let mut worst = vec![((0.0f64, String::new()), (0.0f64, String::new())); isas.len()];
     // 1237: not a multiple of the lane width or the block, so padding and masks are used.
     for (n, seed) in [(1000, 1), (1237, 7), (2000, 3)] {
         let x = generate::random(n, seed).unwrap().to_flat();
@@ -82,13 +83,18 @@ fn matches_reference_on_random_sets() {
                     "{} N={n} {pot}: energy {ee:.2e} gradient {ge:.2e}",
                     isa.name()
                 );
-                *w = (w.0.max(ee), w.1.max(ge));
+                if ee >= w.0 .0 {
+                    w.0 = (ee, format!("N={n} {pot}"));
+                }
+                if ge >= w.1 .0 {
+                    w.1 = (ge, format!("N={n} {pot}"));
+                }
             }
         }
     }
-    for (isa, (ee, ge)) in isas.iter().zip(worst) {
+    for (isa, ((ee, at_e), (ge, at_g))) in isas.iter().zip(worst) {
         eprintln!(
-            "{}: max relative error energy {ee:.2e}, gradient {ge:.2e}",
+            "{}: max relative error energy {ee:.2e} ({at_e}), gradient {ge:.2e} ({at_g})",
             isa.name()
         );
     }

@@ -1,5 +1,5 @@
 //! A full-f64 all-pairs energy + gradient kernel: the structure of the f32 `cpu` kernel
-//! (tiles of [`BLOCK`] × [`BLOCK`] points, each unordered pair once, rayon over tiles,
+//! (tiles of `BLOCK` × `BLOCK` points, each unordered pair once, rayon over tiles,
 //! per-thread gradients) with every pair term in f64 to about an ulp, so that it matches the
 //! f64 reference to ~1e-15 rather than ~1e-7.
 //!
@@ -7,12 +7,15 @@
 //! caller ([`Isa64::detect`] at run time, never the build machine's flags).
 //!
 //! * 1/r: `rsqrt14` (AVX-512) or the f32 `rsqrt` (AVX2) and one high-order correction to
-//!   full f64 accuracy; measured against `sqrt` + `div`, which is slower (see [`Lanes64::rsqrt`]).
+//!   full f64 accuracy (see `refine_rsqrt`). Measured against `sqrt` + `div` (V3 α = 7,
+//!   N = 16384, 2 Sapphire-Rapids-class cores): AVX-512 2.1e9 vs 1.2e9 pairs/s; AVX2 1.32e9
+//!   vs 1.26e9, a tie here, kept because it needs no divider throughput.
 //! * Integer α ≤ 12: r^−α by unrolled square-and-multiply of 1/r, V = c·r^−α (in f64 the
-//!   range is no issue for r ≥ 1e-10 and α ≤ 30, and skipping the `unit` saves a multiply).
+//!   range is no issue for r ≥ 1e-10 and α ≤ 30, and skipping the `unit` saves a multiply),
+//!   times e^(−βr) = 2^(−βr·log2 e) by exp2 for V2/V4.
 //! * Other α: (unit/r)^α·e^(−βr) = 2^(α·log2 q − βr·log2 e) with q = unit/r, one exp2 and one
 //!   log2 of f64 accuracy. The exp2 argument's rounding error is ≈ |argument|·ulp, so the
-//!   scaled form of [`Scaled`] (q ≈ 1 for the near neighbours, whose terms dominate) keeps
+//!   scaled form of [`Scaled`](crate::potential::Scaled) (q ≈ 1 for the near neighbours, whose terms dominate) keeps
 //!   it smallest where the weight is.
 
 #![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
@@ -22,7 +25,7 @@ use crate::sum::NeumaierSum as KahanSum;
 use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns (3 × 512 f64) and their gradients (3 × 512 f64),
-/// 24 KiB together, stay in L1.
+/// 24 KiB together, stay in L1. 256 and 1024 measured no faster.
 const BLOCK: usize = 512;
 /// Coordinate of the padding points (r² ≫ 4; they only ever appear in masked lanes).
 const PAD: f64 = 1e3;
