@@ -21,7 +21,7 @@
 #![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
 
 use crate::potential::Potential;
-use crate::sum::NeumaierSum as KahanSum;
+use crate::sum::NeumaierSum;
 use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns (3 × 512 f64) and their gradients (3 × 512 f64),
@@ -38,9 +38,9 @@ pub enum Isa64 {
 }
 
 impl Isa64 {
-    /// The widest available; `UNISPHERE_NO_AVX512` skips AVX-512 (as for the f32 kernel).
+    /// The widest kernel this CPU runs.
     pub fn detect() -> Isa64 {
-        if std::env::var_os("UNISPHERE_NO_AVX512").is_none() && Isa64::Avx512.available() {
+        if Isa64::Avx512.available() {
             Isa64::Avx512
         } else if Isa64::Avx2.available() {
             Isa64::Avx2
@@ -641,7 +641,7 @@ unsafe fn tile<L: Lanes64, const EXP: bool, const A: u32>(
     k: Consts,
     (bi, bj): (usize, usize),
     g: &mut [f64],
-    e: &mut KahanSum,
+    e: &mut NeumaierSum,
 ) {
     let n = soa.n;
     let (j0, j1) = (bj * BLOCK, (bj + 1) * BLOCK);
@@ -685,7 +685,7 @@ macro_rules! entry {
             int_alpha: u32,
             t: (usize, usize),
             g: &mut [f64],
-            e: &mut KahanSum,
+            e: &mut NeumaierSum,
         ) {
             macro_rules! go {
                 ($a:literal) => {
@@ -754,7 +754,7 @@ pub fn energy_grad(pot: &Potential, isa: Isa64, x: &[f64], grad: &mut [f64]) -> 
     let (g_sum, e_sum) = tiles
         .par_iter()
         .fold(
-            || (vec![0.0f64; 3 * n], KahanSum::default()),
+            || (vec![0.0f64; 3 * n], NeumaierSum::default()),
             |(mut g, mut e), &t| {
                 // SAFETY: `isa.available()` was asserted above, so the CPU has the features
                 // each entry point is compiled for.
@@ -771,7 +771,7 @@ pub fn energy_grad(pot: &Potential, isa: Isa64, x: &[f64], grad: &mut [f64]) -> 
             },
         )
         .reduce(
-            || (vec![0.0f64; 3 * n], KahanSum::default()),
+            || (vec![0.0f64; 3 * n], NeumaierSum::default()),
             |(mut a, mut ea), (b, eb)| {
                 a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
                 ea.add(eb.value());
