@@ -24,9 +24,10 @@ use crate::potential::Potential;
 use crate::sum::NeumaierSum;
 use rayon::prelude::*;
 
-/// Points per tile side: a tile's columns (3 × 512 f64) and their gradients (3 × 512 f64),
-/// 24 KiB together, stay in L1. 256 and 1024 measured no faster.
-const BLOCK: usize = 512;
+/// Points per tile side: a tile's columns and their gradients (3 × 256 f64 each, 12 KiB)
+/// stay in L1. 256 beats 512 by ~30 % at N = 2562–16384 on 2 cores (more tiles balance the
+/// threads; `unisphere bench`), 128 is slower.
+const BLOCK: usize = 256;
 /// Coordinate of the padding points (r² ≫ 4; they only ever appear in masked lanes).
 const PAD: f64 = 1e3;
 
