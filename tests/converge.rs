@@ -220,3 +220,77 @@ fn trapezoid_difference_equals_the_energy_difference() {
     assert!(errors[0] < 0.1, "{errors:?}");
     assert!(errors[1] < errors[0] / 30.0, "{errors:?}");
 }
+
+/// The command line: --hessian calls the planar start's end a saddle, --escape reaches the
+/// tetrahedron, and `measure --hessian` calls an LP minimum a minimum.
+#[test]
+fn cli_reports_saddles_and_minima() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = common::tmp(&dir, "planar.csv");
+    std::fs::write(
+        &start,
+        "x,y,z\n1,0,0\n1,1e-11,0\n-0.5,0.8660254037844386,0\n-0.5,-0.8660254037844386,0\n",
+    )
+    .unwrap();
+    let s = start.to_str().unwrap();
+    let json = |args: &[&str]| -> serde_json::Value {
+        let o = common::run(args);
+        assert!(o.status.success(), "{args:?}: {}", common::stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let v = json(&[
+        "optimize",
+        "-i",
+        s,
+        "-p",
+        "coulomb",
+        "--method",
+        "gd",
+        "--hessian",
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(v["stop"], "converged");
+    assert!(
+        (v["energy"].as_f64().unwrap() - 3.828427124746190).abs() < 1e-9,
+        "{v}"
+    );
+    assert_eq!(v["hessian"]["negative"], 1);
+    let v = json(&[
+        "optimize", "-i", s, "-p", "coulomb", "--escape", "--json", "-q",
+    ]);
+    assert!(
+        (v["energy"].as_f64().unwrap() - 3.674234614174767).abs() < 1e-9,
+        "{v}"
+    );
+    assert_eq!(v["escapes"], 1);
+    assert_eq!(v["hessian"]["is_minimum"], true);
+    let lp = common::tmp(&dir, "lp.csv");
+    let o = common::run(&[
+        "run",
+        "lp",
+        "--m",
+        "3",
+        "-p",
+        "v3",
+        "-a",
+        "7",
+        "-q",
+        "-o",
+        lp.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let v = json(&[
+        "measure",
+        "-i",
+        lp.to_str().unwrap(),
+        "-p",
+        "v3",
+        "-a",
+        "7",
+        "--hessian",
+        "--json",
+    ]);
+    assert_eq!(v["hessian"]["is_minimum"], true, "{}", v["hessian"]);
+    assert!(v["hessian"]["eigenvalues"][0].as_f64().unwrap() > 0.0);
+}

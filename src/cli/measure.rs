@@ -4,6 +4,7 @@ use super::args::{read_points, Explain, PotentialArgs};
 use clap::Args;
 use std::path::PathBuf;
 use unisphere::measure::{self, distances, Options};
+use unisphere::optimize::{hessian, HESSIAN_EIGENVALUES};
 use unisphere::points::write_atomic;
 use unisphere::report::{self, key_values};
 
@@ -41,6 +42,11 @@ pub struct MeasureArgs {
     /// Also the energy of this potential (-p with --alpha, --r0).
     #[command(flatten)]
     pub potential: PotentialArgs,
+    /// With -p: the lowest eigenvalues of that potential's Hessian on the tangent space
+    /// (rotations excluded), which tell a minimum from a saddle. A few hundred O(N²)
+    /// products: minutes at N ≈ 4000.
+    #[arg(long, requires = "potential")]
+    pub hessian: bool,
     /// Compute the all-pairs energies (Coulomb, log, …) even above N = 20000 (O(N²)).
     #[arg(long, conflicts_with = "no_energies")]
     pub energies: bool,
@@ -81,16 +87,32 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         write_atomic(path, |w| h.write_csv(w))
             .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
     }
+    let hessian = match (a.hessian, potential) {
+        (true, Some(pot)) => Some(
+            hessian::lowest_eigenvalues(
+                &set.points,
+                &pot,
+                HESSIAN_EIGENVALUES,
+                &hessian::LanczosOptions::default(),
+            )
+            .explained()?,
+        ),
+        _ => None,
+    };
     if a.json {
-        println!("{}", report::json(&report));
+        let mut v = serde_json::to_value(&report)?;
+        if let Some(h) = &hessian {
+            v["hessian"] = serde_json::to_value(h)?;
+        }
+        println!("{}", report::json(&v));
         return Ok(());
     }
-    print!("{}", table(&report));
+    print!("{}", table(&report, hessian.as_ref()));
     Ok(())
 }
 
 /// The report for people: one line a measure.
-fn table(report: &measure::Report) -> String {
+fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> String {
     let f = &report.first_peak;
     let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
     let energy = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.12e}"));
@@ -186,6 +208,20 @@ fn table(report: &measure::Report) -> String {
                 cv.theta.len(),
                 cv.centres
             ),
+        ));
+    }
+    if let Some(h) = hessian {
+        let ev: Vec<String> = h.eigenvalues.iter().map(|e| format!("{e:.6e}")).collect();
+        let kind = if h.negative > 0 {
+            "a saddle"
+        } else if h.is_minimum {
+            "a minimum"
+        } else {
+            "undecided (not converged)"
+        };
+        rows.push((
+            "Hessian",
+            format!("{kind}; lowest eigenvalues {}", ev.join(", ")),
         ));
     }
     key_values(&rows)
