@@ -52,7 +52,12 @@ mod tests {
 
     #[test]
     fn split_keeps_48_bits() {
-        for v in [0.1, -0.7071067811865476, 1.0 / 3.0, 0.999_999_999_9] {
+        for v in [
+            0.1,
+            -std::f64::consts::FRAC_1_SQRT_2,
+            1.0 / 3.0,
+            0.999_999_999_9,
+        ] {
             let (h, l) = split_f32(v);
             assert!((h as f64 + l as f64 - v).abs() < 1e-14 * v.abs().max(1e-300));
         }

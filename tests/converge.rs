@@ -119,7 +119,7 @@ fn mixed_precision_records_its_phases() {
 /// equator, so every backend and method ends at the square (a saddle) or the tetrahedron.
 #[test]
 fn degenerate_start_reaches_a_stationary_point_on_every_backend() {
-    const SQUARE: f64 = 3.828427124746190;
+    const SQUARE: f64 = 3.828_427_124_746_19;
     const TETRAHEDRON: f64 = 3.674234614174767;
     let s3 = 3f64.sqrt() / 2.0;
     let start = PointSet::from_flat(&[
@@ -252,7 +252,7 @@ fn cli_reports_saddles_and_minima() {
     ]);
     assert_eq!(v["stop"], "converged");
     assert!(
-        (v["energy"].as_f64().unwrap() - 3.828427124746190).abs() < 1e-9,
+        (v["energy"].as_f64().unwrap() - 3.828_427_124_746_19).abs() < 1e-9,
         "{v}"
     );
     assert_eq!(v["hessian"]["negative"], 1);

@@ -79,10 +79,12 @@ impl AdapterArgs {
 /// (vulkan, metal, dx12, gl), UNISPHERE_GPU_WG (workgroup size), UNISPHERE_GPU_TIMEOUT
 /// (seconds one wait on the device may take).
 pub fn gpu_options(adapter: Option<&str>) -> GpuOptions {
-    let mut o = GpuOptions::default();
-    o.adapter = adapter
-        .map(str::to_string)
-        .or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok());
+    let mut o = GpuOptions {
+        adapter: adapter
+            .map(str::to_string)
+            .or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok()),
+        ..GpuOptions::default()
+    };
     if let Some(b) = wgpu::Backends::from_env() {
         o.backends = b;
     }
