@@ -15,20 +15,28 @@ pub fn normalize(x: &mut [f64]) {
 /// Tangential part of the gradient at unit points `x`, in place; returns the relative
 /// gradient max_i |g_t,i| / mean_i |g_i| (0 when every gradient vanishes).
 pub fn project_tangent(x: &[f64], g: &mut [f64]) -> f64 {
-    let (mut max_t, mut sum) = (0.0f64, 0.0f64);
+    let mean = mean_norm(g);
+    let mut max_t = 0.0f64;
     for (xi, gi) in x.chunks_exact(3).zip(g.chunks_exact_mut(3)) {
         let (p, v) = (DVec3::from_slice(xi), DVec3::from_slice(gi));
-        sum += v.length();
         let t = v - v.dot(p) * p;
         max_t = max_t.max(t.length());
         gi.copy_from_slice(&t.to_array());
     }
-    let mean = sum / (x.len() / 3).max(1) as f64;
     if mean > 0.0 {
         max_t / mean
     } else {
         0.0
     }
+}
+
+/// mean_i |v_i| over the 3-vectors of a flat array.
+pub fn mean_norm(v: &[f64]) -> f64 {
+    let n = (v.len() / 3).max(1) as f64;
+    v.chunks_exact(3)
+        .map(|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt())
+        .sum::<f64>()
+        / n
 }
 
 /// max_i |v_i| over the 3-vectors of a flat array.

@@ -216,7 +216,8 @@ fn trapezoid_difference_equals_the_energy_difference() {
         assert!(direct < 0.0 && d.value < 0.0);
         errors.push(((d.value - direct) / direct).abs());
     }
-    // Third order in the step: ten times shorter, ~100 times more accurate relative to ΔE.
+    // Third order in the step: ten times shorter, ~100 times more accurate relative to ΔE
+    // (measured 4e-2 and 4.6e-4: a random set's closest pairs make the curvature large).
     assert!(errors[0] < 0.1, "{errors:?}");
     assert!(errors[1] < errors[0] / 30.0, "{errors:?}");
 }

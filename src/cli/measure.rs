@@ -211,18 +211,7 @@ fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> 
         ));
     }
     if let Some(h) = hessian {
-        let ev: Vec<String> = h.eigenvalues.iter().map(|e| format!("{e:.6e}")).collect();
-        let kind = if h.negative > 0 {
-            "a saddle"
-        } else if h.is_minimum {
-            "a minimum"
-        } else {
-            "undecided (not converged)"
-        };
-        rows.push((
-            "Hessian",
-            format!("{kind}; lowest eigenvalues {}", ev.join(", ")),
-        ));
+        rows.push(("Hessian", h.describe()));
     }
     key_values(&rows)
 }

@@ -224,6 +224,29 @@ pub struct HessianReport {
     pub rotations: usize,
 }
 
+impl HessianReport {
+    /// "a minimum", "a saddle: K negative direction(s)", or undecided when not converged.
+    pub fn verdict(&self) -> String {
+        if self.negative > 0 {
+            format!("a saddle: {} negative direction(s)", self.negative)
+        } else if self.is_minimum {
+            "a minimum".to_string()
+        } else {
+            "undecided: the eigenvalues did not converge".to_string()
+        }
+    }
+
+    /// The verdict and the lowest eigenvalues, for tables.
+    pub fn describe(&self) -> String {
+        let ev: Vec<String> = self
+            .eigenvalues
+            .iter()
+            .map(|e| format!("{e:.6e}"))
+            .collect();
+        format!("{}; lowest eigenvalues {}", self.verdict(), ev.join(", "))
+    }
+}
+
 /// The k lowest eigenvalues of the Riemannian Hessian at `points`, rotations excluded.
 pub fn lowest_eigenvalues(
     points: &[DVec3],

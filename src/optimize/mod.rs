@@ -421,16 +421,12 @@ fn gradient_errors(
     exact: &mut dyn Backend,
     x: &[f64],
 ) -> Result<GradientErrors> {
-    use crate::sphere::{max_norm, project_tangent};
+    use crate::sphere::{max_norm, mean_norm, project_tangent};
     let (mut g, mut g64) = (vec![0.0; x.len()], vec![0.0; x.len()]);
     checked_eval(fast, x, &mut g)?;
     checked_eval(exact, x, &mut g64)?;
     let diff = |a: &[f64], b: &[f64]| -> Vec<f64> { a.iter().zip(b).map(|(p, q)| p - q).collect() };
-    let mean = g64
-        .chunks_exact(3)
-        .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
-        .sum::<f64>()
-        / (x.len() / 3) as f64;
+    let mean = mean_norm(&g64);
     let abs_f32 = max_norm(&diff(&g, &g64));
     let abs_f64 = exact.precision() * max_norm(&g64);
     project_tangent(x, &mut g);

@@ -108,18 +108,7 @@ impl RunSummary {
             ("time", format!("{:.3} s", self.seconds)),
         ];
         if let Some(h) = &self.hessian {
-            let kind = if h.negative > 0 {
-                format!("a saddle: {} negative direction(s)", h.negative)
-            } else if h.is_minimum {
-                "a minimum".to_string()
-            } else {
-                "undecided: the eigenvalues did not converge".to_string()
-            };
-            let ev: Vec<String> = h.eigenvalues.iter().map(|e| format!("{e:.6e}")).collect();
-            rows.push((
-                "Hessian",
-                format!("{kind}; lowest eigenvalues {}", ev.join(", ")),
-            ));
+            rows.push(("Hessian", h.describe()));
             rows.push(("escapes", self.escapes.to_string()));
         }
         super::key_values(&rows)
