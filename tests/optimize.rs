@@ -292,3 +292,37 @@ fn off_sphere_input_warns_once() {
         stderr(&o)
     );
 }
+
+/// An observer that asks to stop after a few steps ends the run there, as `Interrupted`,
+/// with points no worse than the start.
+#[test]
+fn stop_request_ends_the_run_with_the_best_points_so_far() {
+    use std::cell::Cell;
+    use unisphere::optimize::{optimize_observed, Observer, TraceRow};
+    struct After(Cell<usize>, usize);
+    impl Observer for After {
+        fn on_step(&mut self, row: &TraceRow) {
+            self.0.set(row.step);
+        }
+        fn stop_requested(&self) -> bool {
+            self.0.get() >= self.1
+        }
+    }
+    let start = generate::random(300, 5).unwrap();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, 300).unwrap();
+    for method in [Method::Gd, Method::Lbfgs] {
+        let mut backend = make(BackendKind::CpuF64, pot).unwrap();
+        let opts = Options {
+            method,
+            ..Options::default()
+        };
+        let start_energy = backend
+            .energy_grad(&start.to_flat(), &mut vec![0.0; 900])
+            .unwrap();
+        let out = optimize_observed(&start, backend.as_mut(), &opts, &mut After(Cell::new(0), 5))
+            .unwrap();
+        assert_eq!(out.reason, StopReason::Interrupted, "{method:?}");
+        assert_eq!(out.steps, 5, "{method:?}");
+        assert!(out.energy < start_energy, "{method:?}");
+    }
+}

@@ -154,5 +154,9 @@ fn hint(reason: StopReason, grad: f64, gtol: f64) -> Option<String> {
              {gtol:.0e}; this gtol is below what f64 resolves here: raise --gtol, or use \
              --method lbfgs"
         )),
+        StopReason::Interrupted => Some(format!(
+            "not converged: interrupted at relative gradient {grad:.2e} > gtol {gtol:.0e}; \
+             optimize the written points again to go on"
+        )),
     }
 }

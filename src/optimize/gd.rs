@@ -55,6 +55,9 @@ pub(super) fn minimize(
         if steps >= opts.max_steps {
             break StopReason::MaxSteps;
         }
+        if tracker.stop_requested() {
+            break StopReason::Interrupted;
+        }
         if rejects >= MAX_REJECTS || unresolved >= UNRESOLVED || now.max_grad == 0.0 {
             break StopReason::Stalled;
         }

@@ -86,6 +86,9 @@ pub(super) fn minimize(
         if steps >= opts.max_steps {
             break StopReason::MaxSteps;
         }
+        if run.tracker.stop_requested() {
+            break StopReason::Interrupted;
+        }
         // Two-loop recursion: d = −H ∇f.
         d.copy_from_slice(&g);
         for (k, (s, yk, rho)) in history.iter().enumerate().rev() {

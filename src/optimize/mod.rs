@@ -77,6 +77,18 @@ impl Default for Options {
 pub trait Observer {
     /// After the start evaluation (step 0) and after every accepted step.
     fn on_step(&mut self, _row: &TraceRow) {}
+    /// Asked at every step boundary: `true` ends the run there with
+    /// [`StopReason::Interrupted`], keeping the best points so far (Ctrl-C, a deadline).
+    fn stop_requested(&self) -> bool {
+        false
+    }
+}
+
+/// Stops when the flag is set (from a signal handler, another thread or Python's Ctrl-C).
+impl Observer for std::sync::atomic::AtomicBool {
+    fn stop_requested(&self) -> bool {
+        self.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 /// Observes nothing.
@@ -92,6 +104,9 @@ pub enum StopReason {
     /// The energy no longer falls by more than its rounding level in f64, with the gradient
     /// still above gtol (a very flat landscape, or a gtol below what f64 resolves).
     Stalled,
+    /// The observer asked to stop ([`Observer::stop_requested`]); the points are the best so
+    /// far, not a minimum.
+    Interrupted,
 }
 
 impl std::fmt::Display for StopReason {
@@ -102,6 +117,7 @@ impl std::fmt::Display for StopReason {
             StopReason::Stalled => {
                 "stalled above gtol: the energy no longer falls by more than f64 rounding"
             }
+            StopReason::Interrupted => "interrupted: the best points so far, not a minimum",
         })
     }
 }
@@ -211,6 +227,10 @@ impl<'o> Tracker<'o> {
         self.trace.push(row);
         self.observer.on_step(&row);
     }
+
+    pub fn stop_requested(&self) -> bool {
+        self.observer.stop_requested()
+    }
 }
 
 /// Minimizes the backend's energy starting from `start` (best of `opts.restarts` runs).
@@ -257,8 +277,12 @@ pub fn optimize_observed(
             &random
         };
         let out = descend_escaping(s, backend, opts, observer)?;
-        if best.as_ref().is_none_or(|b| out.energy < b.energy) {
+        let interrupted = out.reason == StopReason::Interrupted;
+        if best.as_ref().is_none_or(|b| out.energy < b.energy) || interrupted {
             best = Some(out);
+        }
+        if interrupted {
+            break;
         }
     }
     let mut best = best.expect("at least one run");
@@ -281,6 +305,9 @@ fn descend_escaping(
     let pot = backend.potential();
     let lanczos = hessian::LanczosOptions::default();
     loop {
+        if out.reason == StopReason::Interrupted {
+            return Ok(out);
+        }
         let h =
             hessian::lowest_eigenvalues(&out.points.points, &pot, HESSIAN_EIGENVALUES, &lanczos)?;
         if h.negative == 0 || out.escapes >= opts.escapes || out.steps >= opts.max_steps {
@@ -366,7 +393,10 @@ fn descend(
         &fast_opts,
         (None, fast_error),
     )?;
-    if polish && end.grad > opts.gtol && end.reason != StopReason::MaxSteps {
+    if polish
+        && end.grad > opts.gtol
+        && !matches!(end.reason, StopReason::MaxSteps | StopReason::Interrupted)
+    {
         tracker.step_offset = end.steps;
         let rest = Options {
             max_steps: opts.max_steps - end.steps,
