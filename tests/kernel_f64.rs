@@ -221,3 +221,40 @@ fn unavailable_isa_panics() {
     assert!(Isa64::Portable.available());
     assert!(Isa64::detect().available());
 }
+
+/// The CPU kernels sum in a fixed order: the same input gives the same bits whatever the
+/// thread count (a sweep row, run in parallel with others, equals the single run).
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    use unisphere::backend::{cpu::Fast, cpu64::Fast64, Backend};
+    let x = unisphere::generate::random(3000, 17).unwrap().to_flat();
+    let pot = Potential::new(Kind::V4, Some(7.0), None, 3000).unwrap();
+    let eval = |threads: usize, f64_kernel: bool| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut b: Box<dyn Backend> = if f64_kernel {
+                Box::new(Fast64::new(pot))
+            } else {
+                Box::new(Fast::new(pot))
+            };
+            let mut g = vec![0.0; x.len()];
+            let e = b.energy_grad(&x, &mut g).unwrap();
+            (
+                e.to_bits(),
+                g.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            )
+        })
+    };
+    for f64_kernel in [true, false] {
+        let one = eval(1, f64_kernel);
+        for threads in [2, 3, 7] {
+            assert!(
+                eval(threads, f64_kernel) == one,
+                "f64 {f64_kernel}, {threads} threads"
+            );
+        }
+    }
+}

@@ -9,8 +9,6 @@ use super::{Backend, Precision};
 use crate::error::{Error, Result};
 use crate::potential::{F32Params, Potential, Scaled};
 use crate::sphere::split_f32;
-use crate::sum::NeumaierSum;
-use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns (6 × 512 f32) and their gradients stay in L1.
 const BLOCK: usize = 512;
@@ -282,38 +280,20 @@ impl Backend for Fast {
             .unwrap_or(0);
         let exp = k.use_exp == 1;
         let isa = self.isa;
-        let nb = soa.n.div_ceil(BLOCK);
-        let tiles: Vec<(usize, usize)> = (0..nb)
-            .flat_map(|bi| (bi..nb).map(move |bj| (bi, bj)))
-            .collect();
-        // Each thread sums into its own gradient; the partial gradients are added at the end.
-        let (g_sum, e_sum) = tiles
-            .par_iter()
-            .fold(
-                || (vec![0.0f64; 3 * soa.n], NeumaierSum::default()),
-                |(mut g, mut e), &t| {
-                    // SAFETY: each entry point runs only when `Isa::detect` found its feature.
-                    let te = unsafe {
-                        match isa {
-                            #[cfg(target_arch = "x86_64")]
-                            Isa::Avx512 => tile_avx512(&soa, k, exp, int_alpha, t, &mut g),
-                            #[cfg(target_arch = "x86_64")]
-                            Isa::Avx2 => tile_avx2(&soa, k, exp, int_alpha, t, &mut g),
-                            _ => tile_portable(&soa, k, exp, int_alpha, t, &mut g),
-                        }
-                    };
-                    e.add(te);
-                    (g, e)
-                },
-            )
-            .reduce(
-                || (vec![0.0f64; 3 * soa.n], NeumaierSum::default()),
-                |(mut a, mut ea), (b, eb)| {
-                    a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                    ea.add(eb.value());
-                    (a, ea)
-                },
-            );
+        let tiles = super::tiles::tiles(soa.n, BLOCK);
+        let (g_sum, e_sum) = super::tiles::sum_tiles(&tiles, 3 * soa.n, |t, g, e| {
+            // SAFETY: each entry point runs only when `Isa::detect` found its feature.
+            let te = unsafe {
+                match isa {
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx512 => tile_avx512(&soa, k, exp, int_alpha, t, g),
+                    #[cfg(target_arch = "x86_64")]
+                    Isa::Avx2 => tile_avx2(&soa, k, exp, int_alpha, t, g),
+                    _ => tile_portable(&soa, k, exp, int_alpha, t, g),
+                }
+            };
+            e.add(te);
+        });
         let gf = sc.grad_factor();
         for (g, s) in grad.iter_mut().zip(&g_sum) {
             *g = gf * s;

@@ -8,6 +8,7 @@ pub mod gpu;
 pub mod reference;
 pub mod simd;
 pub mod simd64;
+mod tiles;
 
 pub use engine::{Difference, GdEngine, GdState, HostEngine};
 

@@ -22,7 +22,6 @@
 
 use crate::potential::Potential;
 use crate::sum::NeumaierSum;
-use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns and their gradients (3 × 256 f64 each, 12 KiB)
 /// stay in L1. 256 beats 512 by ~30 % at N = 2562–16384 on 2 cores (more tiles balance the
@@ -747,38 +746,20 @@ pub fn energy_grad(pot: &Potential, isa: Isa64, x: &[f64], grad: &mut [f64]) -> 
         beta_log2e: -sc.beta * std::f64::consts::LOG2_E,
     };
     let exp = sc.beta != 0.0;
-    let nb = n.div_ceil(BLOCK);
-    let tiles: Vec<(usize, usize)> = (0..nb)
-        .flat_map(|bi| (bi..nb).map(move |bj| (bi, bj)))
-        .collect();
-    // Each thread sums into its own gradient; the partial gradients are added at the end.
-    let (g_sum, e_sum) = tiles
-        .par_iter()
-        .fold(
-            || (vec![0.0f64; 3 * n], NeumaierSum::default()),
-            |(mut g, mut e), &t| {
-                // SAFETY: `isa.available()` was asserted above, so the CPU has the features
-                // each entry point is compiled for.
-                unsafe {
-                    match isa {
-                        #[cfg(target_arch = "x86_64")]
-                        Isa64::Avx512 => tile_avx512(&soa, k, exp, int_alpha, t, &mut g, &mut e),
-                        #[cfg(target_arch = "x86_64")]
-                        Isa64::Avx2 => tile_avx2(&soa, k, exp, int_alpha, t, &mut g, &mut e),
-                        _ => tile_portable(&soa, k, exp, int_alpha, t, &mut g, &mut e),
-                    }
+    let (g_sum, e_sum) =
+        super::tiles::sum_tiles(&super::tiles::tiles(n, BLOCK), 3 * n, |t, g, e| {
+            // SAFETY: `isa.available()` was asserted above, so the CPU has the features each
+            // entry point is compiled for.
+            unsafe {
+                match isa {
+                    #[cfg(target_arch = "x86_64")]
+                    Isa64::Avx512 => tile_avx512(&soa, k, exp, int_alpha, t, g, e),
+                    #[cfg(target_arch = "x86_64")]
+                    Isa64::Avx2 => tile_avx2(&soa, k, exp, int_alpha, t, g, e),
+                    _ => tile_portable(&soa, k, exp, int_alpha, t, g, e),
                 }
-                (g, e)
-            },
-        )
-        .reduce(
-            || (vec![0.0f64; 3 * n], NeumaierSum::default()),
-            |(mut a, mut ea), (b, eb)| {
-                a.iter_mut().zip(&b).for_each(|(x, y)| *x += y);
-                ea.add(eb.value());
-                (a, ea)
-            },
-        );
+            }
+        });
     // dV/dr / r = −scale·s (the non-exponential kernels left out α).
     let gscale = if exp { -scale } else { -scale * sc.alpha };
     for (g, s) in grad.iter_mut().zip(&g_sum) {
