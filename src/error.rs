@@ -56,6 +56,7 @@ pub enum Setting {
     Caps,
     Riesz,
     Sigma,
+    Jobs,
 }
 
 impl std::fmt::Display for Setting {
@@ -68,6 +69,7 @@ impl std::fmt::Display for Setting {
             Setting::Caps => "the cap-centre count",
             Setting::Riesz => "the Riesz exponent s",
             Setting::Sigma => "σ",
+            Setting::Jobs => "the job count",
         })
     }
 }

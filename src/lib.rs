@@ -28,6 +28,7 @@
 
 pub mod backend;
 pub mod error;
+pub mod experiments;
 pub mod generate;
 pub mod measure;
 pub mod optimize;

@@ -125,6 +125,7 @@ pub fn explain(e: Error) -> anyhow::Error {
         Setting::Caps => "--caps",
         Setting::Riesz => "--riesz",
         Setting::Sigma => "--sigma",
+        Setting::Jobs => "--jobs",
     };
     let msg = match &e {
         Error::Potential(p) => match p {

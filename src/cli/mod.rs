@@ -7,7 +7,9 @@ mod devices;
 mod generate;
 mod measure;
 mod optimize;
+mod perturb;
 mod progress;
+mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -46,6 +48,12 @@ pub enum Command {
     Run(optimize::RunArgs),
     /// Time one energy+gradient evaluation and a GD step on every backend, side by side.
     Bench(bench::BenchArgs),
+    /// Add the paper's stability-test noise to a point file (Gaussian, std S·r0 per
+    /// coordinate, projected back on the sphere).
+    Perturb(perturb::PerturbArgs),
+    /// Run a grid of optimizations (sizes × potentials × α × method × noise × repeats) and
+    /// measure each into one table; resumable and shardable.
+    Sweep(sweep::SweepArgs),
     /// List the GPU adapters (name, backend, type, driver, f64/timestamp support, limits).
     Devices(devices::DevicesArgs),
 }
@@ -58,5 +66,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Measure(a) => measure::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Devices(a) => devices::run(a),
+        Command::Sweep(a) => sweep::run(a),
+        Command::Perturb(a) => perturb::run(a),
     }
 }

@@ -1,0 +1,27 @@
+//! The paper's experiments on top of the library: sweeps over sizes, potentials and α
+//! ([`sweep`]), the stability test's noise ([`perturb`]), the paper's fits ([`fit`]) and
+//! the sweep tables they read and write ([`table`]).
+
+pub mod fit;
+pub mod perturb;
+pub mod sweep;
+pub mod table;
+
+use std::path::PathBuf;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Run(#[from] crate::error::Error),
+    #[error("{}: {why}", path.display())]
+    Table { path: PathBuf, why: String },
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Fit(#[from] fit::FitError),
+}
+
+pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;

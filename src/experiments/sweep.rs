@@ -1,0 +1,542 @@
+//! Sweeps: a grid of sizes × potentials × α × method × noise × repeats, each case optimized
+//! to convergence and measured, one [`Row`] per case.
+//!
+//! Cases are enumerated in a fixed order ([`Grid::cases`]); each has a [`Case::key`], so a
+//! table can be resumed (rows already present are skipped) and split into disjoint shards
+//! (case k belongs to shard k mod K). The CPU kernels sum in a fixed order, so a row is the
+//! same bits whether its case ran alone or beside others.
+
+use super::perturb::perturb;
+use crate::backend::{self, gpu::GpuOptions, BackendKind};
+use crate::error::{Error, Result};
+use crate::generate;
+use crate::measure::{self, distances, energy::energy_and_min_distance};
+use crate::optimize::{self, Method, Observer, Options};
+use crate::potential::{Kind, Potential};
+use crate::PointSet;
+
+/// One point-set size of one family.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Size {
+    Lp {
+        m: u32,
+        n: u32,
+    },
+    Ieap {
+        res: u32,
+    },
+    Pcs {
+        n: u32,
+    },
+    Healpix {
+        nside: u32,
+    },
+    Spiral {
+        count: usize,
+    },
+    Fibonacci {
+        count: usize,
+    },
+    /// Uniformly random, seeded by the case's seed.
+    Random {
+        count: usize,
+    },
+}
+
+impl Size {
+    pub fn family(self) -> &'static str {
+        match self {
+            Size::Lp { .. } => "lp",
+            Size::Ieap { .. } => "ieap",
+            Size::Pcs { .. } => "pcs",
+            Size::Healpix { .. } => "healpix",
+            Size::Spiral { .. } => "spiral",
+            Size::Fibonacci { .. } => "fibonacci",
+            Size::Random { .. } => "random",
+        }
+    }
+
+    /// The table's `m` and `n`: LP's two indices; the one parameter of the other families
+    /// (IEAP's resolution, PCS's bands, HEALPix's nside, the count) in `m`.
+    pub fn params(self) -> (u64, Option<u64>) {
+        match self {
+            Size::Lp { m, n } => (m.into(), Some(n.into())),
+            Size::Ieap { res } => (res.into(), None),
+            Size::Pcs { n } => (n.into(), None),
+            Size::Healpix { nside } => (nside.into(), None),
+            Size::Spiral { count } | Size::Fibonacci { count } | Size::Random { count } => {
+                (count as u64, None)
+            }
+        }
+    }
+
+    pub fn from_params(family: &str, m: u64, n: Option<u64>) -> Option<Size> {
+        let m32 = u32::try_from(m).ok();
+        let count = usize::try_from(m).ok();
+        Some(match family {
+            "lp" => Size::Lp {
+                m: m32?,
+                n: u32::try_from(n?).ok()?,
+            },
+            "ieap" => Size::Ieap { res: m32? },
+            "pcs" => Size::Pcs { n: m32? },
+            "healpix" => Size::Healpix { nside: m32? },
+            "spiral" => Size::Spiral { count: count? },
+            "fibonacci" => Size::Fibonacci { count: count? },
+            "random" => Size::Random { count: count? },
+            _ => return None,
+        })
+    }
+
+    pub fn n_points(self) -> usize {
+        match self {
+            Size::Lp { m, n } => generate::lp_count(m, n),
+            Size::Ieap { res } => generate::ieap_count(res),
+            Size::Pcs { n } => generate::pcs_count(n),
+            Size::Healpix { nside } => generate::healpix_count(nside),
+            Size::Spiral { count } | Size::Fibonacci { count } | Size::Random { count } => count,
+        }
+    }
+
+    pub fn generate(self, seed: u64) -> Result<PointSet> {
+        Ok(match self {
+            Size::Lp { m, n } => generate::lp(m, n)?,
+            Size::Ieap { res } => generate::ieap(res)?,
+            Size::Pcs { n } => generate::pcs(n)?,
+            Size::Healpix { nside } => generate::healpix(nside, false)?,
+            Size::Spiral { count } => generate::spiral(count)?,
+            Size::Fibonacci { count } => generate::fibonacci(count)?,
+            Size::Random { count } => generate::random(count, seed)?,
+        })
+    }
+}
+
+impl std::fmt::Display for Size {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.params() {
+            (m, Some(n)) => write!(f, "{}({m},{n})", self.family()),
+            (m, None) => write!(f, "{}({m})", self.family()),
+        }
+    }
+}
+
+/// LP sizes with N in [lo, hi] and m = n or as near as possible (n = m − 1): the paper's
+/// choice for the finite-N study, by N.
+pub fn lp_near_equal(lo: usize, hi: usize) -> Vec<Size> {
+    let mut out: Vec<Size> = (1u32..)
+        .take_while(|&m| generate::lp_count(m, m - 1) <= hi)
+        .flat_map(|m| [Size::Lp { m, n: m - 1 }, Size::Lp { m, n: m }])
+        .filter(|s| (lo..=hi).contains(&s.n_points()))
+        .collect();
+    out.sort_by_key(|s| s.n_points());
+    out
+}
+
+/// The grid of a sweep.
+#[derive(Clone, Debug)]
+pub struct Grid {
+    pub sizes: Vec<Size>,
+    pub potentials: Vec<Kind>,
+    /// α values (Coulomb ignores them: α = 1).
+    pub alphas: Vec<f64>,
+    pub methods: Vec<Method>,
+    /// Noise levels S (0: none), in units of r0.
+    pub noises: Vec<f64>,
+    /// Optimize before perturbing (the paper's second stability variant).
+    pub pre_gd: bool,
+    pub repeats: usize,
+    /// Repeat k uses seed `seed + k` (the random family's start and the noise).
+    pub seed: u64,
+}
+
+/// One case of a grid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Case {
+    pub size: Size,
+    pub potential: Kind,
+    pub alpha: f64,
+    pub method: Method,
+    pub noise: f64,
+    pub pre_gd: bool,
+    pub repeat: usize,
+    pub seed: u64,
+}
+
+impl Grid {
+    /// Every case, in a fixed order (sizes outermost, repeats innermost).
+    pub fn cases(&self) -> Vec<Case> {
+        let mut out = Vec::new();
+        for &size in &self.sizes {
+            for &potential in &self.potentials {
+                let alphas = if potential == Kind::Coulomb {
+                    vec![1.0]
+                } else {
+                    self.alphas.clone()
+                };
+                for &alpha in &alphas {
+                    for &method in &self.methods {
+                        for &noise in &self.noises {
+                            for repeat in 0..self.repeats {
+                                out.push(Case {
+                                    size,
+                                    potential,
+                                    alpha,
+                                    method,
+                                    noise,
+                                    pre_gd: self.pre_gd && noise > 0.0,
+                                    repeat,
+                                    seed: self.seed + repeat as u64,
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The cases of shard `i` of `k` (1 ≤ i ≤ k): every k-th case, so shards balance sizes.
+pub fn shard(cases: Vec<Case>, i: usize, k: usize) -> Vec<Case> {
+    cases
+        .into_iter()
+        .enumerate()
+        .filter(|(c, _)| c % k == i - 1)
+        .map(|(_, case)| case)
+        .collect()
+}
+
+impl Case {
+    /// What identifies a case in a table (resume, merge).
+    pub fn key(&self) -> String {
+        let (m, n) = self.size.params();
+        key(
+            self.size.family(),
+            m,
+            n,
+            self.potential,
+            self.alpha,
+            self.method,
+            self.noise,
+            self.pre_gd,
+            self.repeat,
+            self.seed,
+        )
+    }
+
+    /// A file stem for the case's points (`--save-points`).
+    pub fn file_stem(&self) -> String {
+        let (m, n) = self.size.params();
+        let size = match n {
+            Some(n) => format!("{}-{m}-{n}", self.size.family()),
+            None => format!("{}-{m}", self.size.family()),
+        };
+        format!(
+            "{size}_{}-a{}_{}_noise{}{}_rep{}_seed{}",
+            self.potential,
+            self.alpha,
+            method_name(self.method),
+            self.noise,
+            if self.pre_gd { "_pregd" } else { "" },
+            self.repeat,
+            self.seed
+        )
+    }
+}
+
+fn method_name(m: Method) -> &'static str {
+    match m {
+        Method::Lbfgs => "lbfgs",
+        Method::Gd => "gd",
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn key(
+    family: &str,
+    m: u64,
+    n: Option<u64>,
+    potential: Kind,
+    alpha: f64,
+    method: Method,
+    noise: f64,
+    pre_gd: bool,
+    repeat: usize,
+    seed: u64,
+) -> String {
+    let n = n.map(|v| v.to_string()).unwrap_or_default();
+    format!(
+        "{family}|{m}|{n}|{potential}|{alpha}|{}|{noise}|{pre_gd}|{repeat}|{seed}",
+        method_name(method)
+    )
+}
+
+/// One row of a sweep table: the case, the run and the measures of the result, and the
+/// first peak of the start (`start_`, after any noise) for "before and after".
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Row {
+    pub family: String,
+    pub m: u64,
+    pub n: Option<u64>,
+    pub n_points: usize,
+    pub potential: Kind,
+    pub alpha: f64,
+    pub r0: f64,
+    pub method: Method,
+    pub backend: String,
+    pub noise: f64,
+    pub pre_gd: bool,
+    pub repeat: usize,
+    pub seed: u64,
+    pub gtol: f64,
+    /// Σ_{i<j} V at the result, in f64.
+    pub energy: f64,
+    /// The relative tangential gradient reached.
+    pub rel_grad: f64,
+    /// converged, max-steps, stalled (interrupted runs are never written).
+    pub stop: String,
+    pub steps: usize,
+    pub seconds: f64,
+    pub fp_mean: f64,
+    pub fp_min: f64,
+    pub fp_max: f64,
+    pub fp_mean_minus_min: f64,
+    pub fp_std: f64,
+    pub fp_std_over_mean: f64,
+    #[serde(rename = "R")]
+    pub r: Option<f64>,
+    #[serde(rename = "R_alt")]
+    pub r_alt: Option<f64>,
+    pub v5: usize,
+    pub v6: usize,
+    pub v7: usize,
+    pub defects: usize,
+    pub start_fp_mean: f64,
+    pub start_fp_min: f64,
+    pub start_fp_max: f64,
+    pub start_fp_mean_minus_min: f64,
+    pub start_fp_std: f64,
+    pub start_fp_std_over_mean: f64,
+    #[serde(rename = "start_R")]
+    pub start_r: Option<f64>,
+}
+
+impl Row {
+    pub fn key(&self) -> String {
+        key(
+            &self.family,
+            self.m,
+            self.n,
+            self.potential,
+            self.alpha,
+            self.method,
+            self.noise,
+            self.pre_gd,
+            self.repeat,
+            self.seed,
+        )
+    }
+
+    pub fn size(&self) -> Option<Size> {
+        Size::from_params(&self.family, self.m, self.n)
+    }
+}
+
+/// How every case of a sweep is run.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    pub backend: BackendKind,
+    pub gpu: GpuOptions,
+    /// Method and seed come from the case; gtol, max_steps, polish from here.
+    pub options: Options,
+    /// ν of the separation ratio R.
+    pub nu: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            backend: BackendKind::Auto,
+            gpu: GpuOptions::default(),
+            options: Options::default(),
+            nu: 100,
+        }
+    }
+}
+
+/// A case's result: its row and the optimized points. None when the run was interrupted
+/// (nothing of it is kept: an interrupted run is not a minimum).
+pub type CaseResult = Result<Option<(Row, PointSet)>>;
+
+/// The start of a case: generated, optionally optimized, perturbed; None on interrupt.
+pub fn start_points(
+    case: &Case,
+    settings: &Settings,
+    stop: &dyn Observer,
+) -> Result<Option<PointSet>> {
+    let set = case.size.generate(case.seed)?;
+    if case.noise == 0.0 {
+        return Ok(Some(set));
+    }
+    let set = if case.pre_gd {
+        match minimize(&set, case, settings, stop)? {
+            Some(out) => out.points,
+            None => return Ok(None),
+        }
+    } else {
+        set
+    };
+    Ok(Some(perturb(&set, case.noise, case.seed)?))
+}
+
+fn potential(case: &Case, n: usize) -> Result<Potential> {
+    let alpha = (case.potential != Kind::Coulomb).then_some(case.alpha);
+    Ok(Potential::new(case.potential, alpha, None, n)?)
+}
+
+/// Optimizes `set` as the case says; None when `stop` asked to stop.
+fn minimize(
+    set: &PointSet,
+    case: &Case,
+    settings: &Settings,
+    stop: &dyn Observer,
+) -> Result<Option<optimize::Outcome>> {
+    let pot = potential(case, set.len())?;
+    let mut backend = backend::make_with(settings.backend, pot, &settings.gpu)?;
+    let opts = Options {
+        method: case.method,
+        ..settings.options.clone()
+    };
+    let out = optimize::optimize_observed(set, backend.as_mut(), &opts, &mut Stop(stop))?;
+    Ok((out.reason != optimize::StopReason::Interrupted).then_some(out))
+}
+
+/// Passes only the stop request of a shared observer (a sweep's cases run in parallel).
+struct Stop<'a>(&'a dyn Observer);
+
+impl Observer for Stop<'_> {
+    fn stop_requested(&self) -> bool {
+        self.0.stop_requested()
+    }
+}
+
+/// Runs one case: start, optimization, measures. `stop` is asked at every step.
+pub fn run_case(case: &Case, settings: &Settings, stop: &dyn Observer) -> CaseResult {
+    let clock = std::time::Instant::now();
+    let Some(start) = start_points(case, settings, stop)? else {
+        return Ok(None);
+    };
+    let n = start.len();
+    if n < 4 {
+        return Err(Error::TooFewPoints {
+            what: "a sweep case (the first peak has 6(N−2) pairs)",
+            min: 4,
+            got: n,
+        });
+    }
+    let pot = potential(case, n)?;
+    let Some(out) = minimize(&start, case, settings, stop)? else {
+        return Ok(None);
+    };
+    let backend_name = out
+        .phases
+        .last()
+        .map(|p| p.backend.clone())
+        .unwrap_or_default();
+    let seconds = clock.elapsed().as_secs_f64();
+    let (energy, _) = energy_and_min_distance(&pot, &out.points.points);
+    let report = measure::measure(
+        &out.points,
+        &measure::Options {
+            nu: settings.nu,
+            energies: Some(false),
+            ..Default::default()
+        },
+    )?;
+    let sorted = distances::smallest_pairs(&start.points, distances::pairs_needed(n, settings.nu));
+    let sp = distances::first_peak(&sorted, n);
+    let s_sep = distances::separation(&sorted, n, settings.nu);
+    let (fp, vor) = (&report.first_peak, &report.voronoi);
+    let count = |k: usize| vor.counts.get(&k).copied().unwrap_or(0);
+    let (m, nn) = case.size.params();
+    let row = Row {
+        family: case.size.family().to_string(),
+        m,
+        n: nn,
+        n_points: n,
+        potential: case.potential,
+        alpha: pot.alpha,
+        r0: pot.r0,
+        method: case.method,
+        backend: backend_name,
+        noise: case.noise,
+        pre_gd: case.pre_gd,
+        repeat: case.repeat,
+        seed: case.seed,
+        gtol: settings.options.gtol,
+        energy,
+        rel_grad: out.grad,
+        stop: stop_name(out.reason).to_string(),
+        steps: out.steps,
+        seconds,
+        fp_mean: fp.mean,
+        fp_min: fp.min,
+        fp_max: fp.max,
+        fp_mean_minus_min: fp.mean_minus_min,
+        fp_std: fp.std,
+        fp_std_over_mean: fp.std_over_mean,
+        r: report.separation.r,
+        r_alt: report.separation.alt,
+        v5: count(5),
+        v6: count(6),
+        v7: count(7),
+        defects: vor.defect_count,
+        start_fp_mean: sp.mean,
+        start_fp_min: sp.min,
+        start_fp_max: sp.max,
+        start_fp_mean_minus_min: sp.mean_minus_min,
+        start_fp_std: sp.std,
+        start_fp_std_over_mean: sp.std_over_mean,
+        start_r: s_sep.r,
+    };
+    Ok(Some((row, out.points)))
+}
+
+/// The stop reason as the table writes it (serde's kebab-case name).
+pub fn stop_name(r: optimize::StopReason) -> &'static str {
+    match r {
+        optimize::StopReason::Converged => "converged",
+        optimize::StopReason::MaxSteps => "max-steps",
+        optimize::StopReason::Stalled => "stalled",
+        optimize::StopReason::Interrupted => "interrupted",
+    }
+}
+
+/// Runs `cases` on `jobs` threads (each case's kernels share them), calling `done` with
+/// each result as it comes. Cases not yet started when `stop` asks are skipped.
+pub fn run(
+    cases: &[Case],
+    settings: &Settings,
+    jobs: usize,
+    stop: &(dyn Observer + Sync),
+    done: &(dyn Fn(&Case, CaseResult) + Sync),
+) -> Result<()> {
+    use rayon::prelude::*;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| Error::Setting {
+            name: crate::error::Setting::Jobs,
+            rule: "could not start that many threads",
+            value: format!("{jobs} ({e})"),
+        })?;
+    pool.install(|| {
+        cases.par_iter().with_max_len(1).for_each(|case| {
+            if !stop.stop_requested() {
+                done(case, run_case(case, settings, stop));
+            }
+        })
+    });
+    Ok(())
+}
