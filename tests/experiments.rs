@@ -1,6 +1,8 @@
 //! Sweeps, noise and fits: a sweep row is the single run of its case; resume and shards;
 //! the noise has the stated law; the fits recover known parameters.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use common::{run, stderr, tmp};

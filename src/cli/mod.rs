@@ -53,7 +53,7 @@ pub enum Command {
     Perturb(perturb::PerturbArgs),
     /// Run a grid of optimizations (sizes × potentials × α × method × noise × repeats) and
     /// measure each into one table; resumable and shardable.
-    Sweep(sweep::SweepArgs),
+    Sweep(Box<sweep::SweepArgs>),
     /// List the GPU adapters (name, backend, type, driver, f64/timestamp support, limits).
     Devices(devices::DevicesArgs),
 }
@@ -66,7 +66,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Measure(a) => measure::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Devices(a) => devices::run(a),
-        Command::Sweep(a) => sweep::run(a),
+        Command::Sweep(a) => sweep::run(*a),
         Command::Perturb(a) => perturb::run(a),
     }
 }
