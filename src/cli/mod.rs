@@ -4,6 +4,7 @@
 mod args;
 mod bench;
 mod devices;
+mod fit;
 mod generate;
 mod measure;
 mod optimize;
@@ -54,6 +55,9 @@ pub enum Command {
     /// Run a grid of optimizations (sizes × potentials × α × method × noise × repeats) and
     /// measure each into one table; resumable and shardable.
     Sweep(Box<sweep::SweepArgs>),
+    /// The paper's fits on a sweep table: sigmoid in α per N, a + c/√N per α, and the
+    /// α → ∞, N → ∞ extrapolations.
+    Fit(fit::FitArgs),
     /// List the GPU adapters (name, backend, type, driver, f64/timestamp support, limits).
     Devices(devices::DevicesArgs),
 }
@@ -68,5 +72,6 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Devices(a) => devices::run(a),
         Command::Sweep(a) => sweep::run(*a),
         Command::Perturb(a) => perturb::run(a),
+        Command::Fit(a) => fit::run(a),
     }
 }

@@ -6,8 +6,12 @@
 //! - [`Model::InverseSqrt`]: f(N) = a + c/√N; a is the N → ∞ extrapolation.
 //! - [`Model::Exponential`]: f(α) = c∞ + d·e^(−α/τ).
 
+use super::sweep::Row;
+use crate::optimize::Method;
+use crate::potential::Kind;
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
+use std::collections::{BTreeMap, BTreeSet};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -29,6 +33,10 @@ pub enum FitError {
     NonFinite { model: Model, x: f64, y: f64 },
     #[error("the {model:?} fit did not converge ({why})")]
     NoConvergence { model: Model, why: String },
+    #[error("{0}")]
+    NoRows(String),
+    #[error("the table has several values of {flag} ({choices}): choose one with {flag}")]
+    Ambiguous { flag: &'static str, choices: String },
 }
 
 /// A fitted model: parameters in [`Model::names`] order, their standard errors (None where
@@ -289,4 +297,321 @@ impl Fit {
             .position(|n| *n == name)
             .expect("a parameter of this model")
     }
+}
+
+/// Which first-peak column of a sweep table the paper's fits read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum Column {
+    FpStdOverMean,
+    FpStd,
+    FpMeanMinusMin,
+    FpMean,
+}
+
+impl Column {
+    pub fn get(self, r: &Row) -> f64 {
+        match self {
+            Column::FpStdOverMean => r.fp_std_over_mean,
+            Column::FpStd => r.fp_std,
+            Column::FpMeanMinusMin => r.fp_mean_minus_min,
+            Column::FpMean => r.fp_mean,
+        }
+    }
+}
+
+/// Which rows of a table to fit: one family, potential and method, no noise, converged.
+#[derive(Clone, Debug, Default)]
+pub struct Selection {
+    pub family: Option<String>,
+    pub potential: Option<Kind>,
+    pub method: Option<Method>,
+}
+
+/// One sigmoid fit of the column against α at one N.
+#[derive(Clone, Debug, serde::Serialize)]
+#[allow(non_snake_case)]
+pub struct AlphaSigmoid {
+    pub n_points: usize,
+    pub A: f64,
+    pub B: f64,
+    pub C: f64,
+    pub A_err: Option<f64>,
+    pub B_err: Option<f64>,
+    pub C_err: Option<f64>,
+    /// (f(7) − C)/f(7): how far α = 7 is from α → ∞, relative (the paper: ~0.1 %).
+    pub change_at_7: f64,
+    pub points: usize,
+    pub rss: f64,
+}
+
+/// column(N; α) = a(α) + c(α)/√N at one α.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct NFit {
+    pub alpha: f64,
+    pub a: f64,
+    pub c: f64,
+    pub a_err: Option<f64>,
+    pub c_err: Option<f64>,
+    pub points: usize,
+    pub rss: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+#[allow(non_snake_case)]
+pub struct SigmoidParams {
+    pub A: f64,
+    pub B: f64,
+    pub C: f64,
+    pub A_err: Option<f64>,
+    pub B_err: Option<f64>,
+    pub C_err: Option<f64>,
+    pub points: usize,
+    pub rss: f64,
+}
+
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ExponentialParams {
+    pub c_inf: f64,
+    pub d: f64,
+    pub tau: f64,
+    pub c_inf_err: Option<f64>,
+    pub d_err: Option<f64>,
+    pub tau_err: Option<f64>,
+    pub points: usize,
+    pub rss: f64,
+}
+
+/// The size of the finite-N effect at α = 7: (column(N) − a(7))/column(N) at the largest N
+/// (the paper: ~10 %).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FiniteN {
+    pub n_points: usize,
+    pub value: f64,
+    pub a: f64,
+    pub relative: f64,
+}
+
+/// Every fit of the paper's Sec. 4.5 on one selection of a sweep table.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PaperFits {
+    pub column: Column,
+    pub family: String,
+    pub potential: Kind,
+    pub method: Method,
+    pub alpha_sigmoid: Vec<AlphaSigmoid>,
+    pub n_fit: Vec<NFit>,
+    pub a_sigmoid: Option<SigmoidParams>,
+    pub c_exponential: Option<ExponentialParams>,
+    pub finite_n_at_7: Option<FiniteN>,
+    /// Fits that could not be made, and rows left out, in words.
+    pub notes: Vec<String>,
+}
+
+/// One value of `selected` when all rows agree, or an error naming the choices.
+fn one<T: Clone + PartialEq + std::fmt::Display>(
+    rows: &[&Row],
+    given: Option<T>,
+    get: impl Fn(&Row) -> T,
+    flag: &'static str,
+) -> Result<T, FitError> {
+    if let Some(v) = given {
+        return Ok(v);
+    }
+    let mut seen: Vec<T> = Vec::new();
+    for r in rows {
+        let v = get(r);
+        if !seen.contains(&v) {
+            seen.push(v);
+        }
+    }
+    match seen.len() {
+        1 => Ok(seen.remove(0)),
+        0 => Err(FitError::NoRows(
+            "no rows without noise in the table".to_string(),
+        )),
+        _ => Err(FitError::Ambiguous {
+            flag,
+            choices: seen
+                .iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+        }),
+    }
+}
+
+/// Averages of the column over repeats, keyed by (N, α bits).
+fn means(rows: &[&Row], column: Column) -> BTreeMap<(usize, u64), f64> {
+    let mut acc: BTreeMap<(usize, u64), (f64, usize)> = BTreeMap::new();
+    for r in rows {
+        let e = acc.entry((r.n_points, r.alpha.to_bits())).or_default();
+        e.0 += column.get(r);
+        e.1 += 1;
+    }
+    acc.into_iter()
+        .map(|(k, (s, c))| (k, s / c as f64))
+        .collect()
+}
+
+/// The paper's fits on a sweep table: per N the sigmoid in α, per α the 1/√N line, then
+/// a(α) by the sigmoid and c(α) by the exponential.
+pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<PaperFits, FitError> {
+    let mut notes = Vec::new();
+    let clean: Vec<&Row> = rows.iter().filter(|r| r.noise == 0.0).collect();
+    let family = one(&clean, sel.family.clone(), |r| r.family.clone(), "--family")?;
+    let potential = one(&clean, sel.potential, |r| r.potential, "--potential")?;
+    let method = one(&clean, sel.method, |r| r.method, "--method")?;
+    let chosen: Vec<&Row> = clean
+        .into_iter()
+        .filter(|r| r.family == family && r.potential == potential && r.method == method)
+        .collect();
+    let unconverged = chosen.iter().filter(|r| r.stop != "converged").count();
+    if unconverged > 0 {
+        notes.push(format!(
+            "{unconverged} rows left out: their run did not converge (stop ≠ converged)"
+        ));
+    }
+    let chosen: Vec<&Row> = chosen
+        .into_iter()
+        .filter(|r| r.stop == "converged")
+        .collect();
+    if chosen.is_empty() {
+        return Err(FitError::NoRows(format!(
+            "no converged rows without noise for {family}, {potential}, {method}"
+        )));
+    }
+    let data = means(&chosen, column);
+    let ns: Vec<usize> = data
+        .keys()
+        .map(|k| k.0)
+        .collect::<BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let alphas: Vec<f64> = {
+        let mut a: Vec<f64> = data.keys().map(|k| f64::from_bits(k.1)).collect();
+        a.sort_by(f64::total_cmp);
+        a.dedup();
+        a
+    };
+    let mut alpha_sigmoid = Vec::new();
+    for &n in &ns {
+        let (x, y): (Vec<f64>, Vec<f64>) = data
+            .iter()
+            .filter(|(k, _)| k.0 == n)
+            .map(|(k, v)| (f64::from_bits(k.1), *v))
+            .unzip();
+        if x.len() < 3 {
+            continue;
+        }
+        match fit(Model::Sigmoid, &x, &y) {
+            Ok(f) => {
+                let at7 = f.eval(7.0);
+                alpha_sigmoid.push(AlphaSigmoid {
+                    n_points: n,
+                    A: f.params[0],
+                    B: f.params[1],
+                    C: f.params[2],
+                    A_err: f.errors[0],
+                    B_err: f.errors[1],
+                    C_err: f.errors[2],
+                    change_at_7: (at7 - f.params[2]) / at7,
+                    points: x.len(),
+                    rss: f.rss,
+                });
+            }
+            Err(e) => notes.push(format!("N = {n}: {e}")),
+        }
+    }
+    if alpha_sigmoid.is_empty() {
+        notes.push("no sigmoid in α: each N needs at least 3 values of α".into());
+    }
+    let mut n_fit = Vec::new();
+    for &a in &alphas {
+        let (x, y): (Vec<f64>, Vec<f64>) = data
+            .iter()
+            .filter(|(k, _)| k.1 == a.to_bits())
+            .map(|(k, v)| (k.0 as f64, *v))
+            .unzip();
+        if x.len() < 2 {
+            continue;
+        }
+        match fit(Model::InverseSqrt, &x, &y) {
+            Ok(f) => n_fit.push(NFit {
+                alpha: a,
+                a: f.params[0],
+                c: f.params[1],
+                a_err: f.errors[0],
+                c_err: f.errors[1],
+                points: x.len(),
+                rss: f.rss,
+            }),
+            Err(e) => notes.push(format!("α = {a}: {e}")),
+        }
+    }
+    if n_fit.is_empty() {
+        notes.push("no 1/√N fit: each α needs at least 2 sizes".into());
+    }
+    let xs: Vec<f64> = n_fit.iter().map(|f| f.alpha).collect();
+    let a_sigmoid = (xs.len() >= 3)
+        .then(|| {
+            let ys: Vec<f64> = n_fit.iter().map(|f| f.a).collect();
+            fit(Model::Sigmoid, &xs, &ys)
+                .map_err(|e| notes.push(format!("a(α): {e}")))
+                .ok()
+        })
+        .flatten()
+        .map(|f| SigmoidParams {
+            A: f.params[0],
+            B: f.params[1],
+            C: f.params[2],
+            A_err: f.errors[0],
+            B_err: f.errors[1],
+            C_err: f.errors[2],
+            points: xs.len(),
+            rss: f.rss,
+        });
+    let c_exponential = (xs.len() >= 3)
+        .then(|| {
+            let ys: Vec<f64> = n_fit.iter().map(|f| f.c).collect();
+            fit(Model::Exponential, &xs, &ys)
+                .map_err(|e| notes.push(format!("c(α): {e}")))
+                .ok()
+        })
+        .flatten()
+        .map(|f| ExponentialParams {
+            c_inf: f.params[0],
+            d: f.params[1],
+            tau: f.params[2],
+            c_inf_err: f.errors[0],
+            d_err: f.errors[1],
+            tau_err: f.errors[2],
+            points: xs.len(),
+            rss: f.rss,
+        });
+    let finite_n_at_7 = n_fit.iter().find(|f| f.alpha == 7.0).and_then(|f| {
+        let (&(n, _), &value) = data
+            .iter()
+            .filter(|(k, _)| k.1 == 7.0f64.to_bits())
+            .max_by_key(|(k, _)| k.0)?;
+        Some(FiniteN {
+            n_points: n,
+            value,
+            a: f.a,
+            relative: (value - f.a) / value,
+        })
+    });
+    Ok(PaperFits {
+        column,
+        family,
+        potential,
+        method,
+        alpha_sigmoid,
+        n_fit,
+        a_sigmoid,
+        c_exponential,
+        finite_n_at_7,
+        notes,
+    })
 }

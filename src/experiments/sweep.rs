@@ -236,19 +236,12 @@ impl Case {
             "{size}_{}-a{}_{}_noise{}{}_rep{}_seed{}",
             self.potential,
             self.alpha,
-            method_name(self.method),
+            self.method,
             self.noise,
             if self.pre_gd { "_pregd" } else { "" },
             self.repeat,
             self.seed
         )
-    }
-}
-
-fn method_name(m: Method) -> &'static str {
-    match m {
-        Method::Lbfgs => "lbfgs",
-        Method::Gd => "gd",
     }
 }
 
@@ -266,10 +259,7 @@ fn key(
     seed: u64,
 ) -> String {
     let n = n.map(|v| v.to_string()).unwrap_or_default();
-    format!(
-        "{family}|{m}|{n}|{potential}|{alpha}|{}|{noise}|{pre_gd}|{repeat}|{seed}",
-        method_name(method)
-    )
+    format!("{family}|{m}|{n}|{potential}|{alpha}|{method}|{noise}|{pre_gd}|{repeat}|{seed}")
 }
 
 /// One row of a sweep table: the case, the run and the measures of the result, and the

@@ -30,6 +30,15 @@ pub enum Method {
     Gd,
 }
 
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Method::Lbfgs => "lbfgs",
+            Method::Gd => "gd",
+        })
+    }
+}
+
 /// Default `gtol`. At 1e-6 the Thomson test set's energies agree with the published minima
 /// to 1e-13, and LP sets under V3 α = 7 have R ≤ 1e-9.
 pub const DEFAULT_GTOL: f64 = 1e-6;
