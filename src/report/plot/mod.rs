@@ -1,0 +1,362 @@
+//! Figures: line, point and histogram panels in grids, with insets, error bars, log axes and
+//! reference lines, and the paper's Voronoi spheres, written as PNG or SVG.
+//!
+//! The data side builds a [`Figure`] (panels of [`Layer`]s) and calls [`render`]; this module
+//! owns every pixel decision: ranges, ticks, colours, legends, layout. It knows nothing of
+//! sweeps or fits.
+//!
+//! ```no_run
+//! use unisphere::report::plot::{render, Figure, Layer, Mark, Panel, Scale, Series};
+//! let n: Vec<f64> = (1..=20).map(|k| 100.0 * k as f64).collect();
+//! let std: Vec<f64> = n.iter().map(|n| 0.02 + 0.5 / n.sqrt()).collect();
+//! let mut panel = Panel::new("STD/mean vs N", "N", "STD/mean");
+//! panel.x_scale = Scale::Log;
+//! panel.layers.push(Layer::Series(Series::new("V3, α = 7", n, std, Mark::LinePoints)));
+//! render(&Figure::new("finite-N effect", vec![panel]), "fig.png".as_ref()).unwrap();
+//! ```
+//!
+//! # What the renderer promises
+//! - **Formats** from the extension: `.png` (RGB, the figure's `size` in pixels) or `.svg`
+//!   (text as `<text>` elements, so labels stay searchable). Files are written atomically
+//!   (temporary file + rename) into a folder that must exist.
+//! - **Text** uses DejaVu Sans, embedded in the crate (`assets/fonts/`): no system fonts.
+//! - **Data are never a reason to panic.** NaN and ±∞ are skipped (a line breaks there),
+//!   as are values ≤ 0 on a log axis; empty series, empty panels, single points and
+//!   all-equal values (zero range) draw a sensible frame. Only structural mistakes are errors
+//!   ([`PlotError::Input`]): x and y of different lengths, histogram edges that do not number
+//!   counts + 1, an explicit range that is empty or not positive on a log axis, no columns.
+//! - **Ranges** are the data's (padded a little) unless `x_range` / `y_range` fix them; the
+//!   automatic y range only looks at points inside the x range, so a zoomed inset scales its
+//!   y axis to what it shows. Histograms on a linear axis start at 0.
+//! - **Ticks**: plain decimals, switching to `a×10ᵏ` for very large or small values; log axes
+//!   show decades as `10ᵏ` (plain `1, 2, 5…` when the range spans less than two decades).
+//! - **Colours** come from a colour-blind-safe palette (Okabe–Ito, 10 slots), one per label
+//!   across the whole figure, so a series keeps its colour in every panel. `colour: Some(k)`
+//!   picks slot k instead (e.g. "before" and "after" of one potential in one colour with
+//!   different marks); it also claims the slot, so automatic colours avoid it. Markers
+//!   change shape with the slot, so series differ in greyscale too.
+//! - **Legends** list every labelled layer (empty label: not listed). A legend goes into the
+//!   corner of the plot that covers the fewest data; if every corner would cover data and the
+//!   y range is automatic, the y range grows to leave a free band at the top. To show one
+//!   legend for a grid, label the layers of one panel only.
+//! - **Insets** sit in a corner of their parent's plot area, sized as fractions of it.
+//!
+//! The Voronoi sphere ([`voronoi_sphere`]) rasterises each visible pixel's nearest point
+//! exactly (a cell grid keeps N = 10⁴ near a second) and colours it by that point's
+//! neighbour count.
+
+mod axis;
+mod draw;
+mod error;
+mod font;
+mod voronoi;
+
+use std::path::{Path, PathBuf};
+
+pub use error::PlotError;
+pub use voronoi::{
+    neighbour_colour, rasterise_hemisphere, voronoi_sphere, voronoi_sphere_sized, Hemisphere,
+};
+
+/// How an axis maps values: evenly, or by decades.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Scale {
+    #[default]
+    Linear,
+    /// Values ≤ 0 cannot be shown and are skipped.
+    Log,
+}
+
+/// How a series is drawn. Colours are assigned per label (see the module notes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mark {
+    /// A solid line through the points, in order; NaN breaks it.
+    #[default]
+    Line,
+    /// A dashed line: reference laws and fitted curves.
+    Dashed,
+    /// Markers only: measurements.
+    Points,
+    /// Markers joined by a solid line.
+    LinePoints,
+}
+
+/// One curve or set of points. `y_err`, when given, is a symmetric error bar (±) per point.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Series {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub y_err: Option<Vec<f64>>,
+    pub mark: Mark,
+    /// Palette slot; `None` gives each new label the next free colour.
+    pub colour: Option<usize>,
+}
+
+impl Series {
+    pub fn new(label: impl Into<String>, x: Vec<f64>, y: Vec<f64>, mark: Mark) -> Self {
+        Series {
+            label: label.into(),
+            x,
+            y,
+            y_err: None,
+            mark,
+            colour: None,
+        }
+    }
+
+    /// The same series with error bars.
+    pub fn with_err(mut self, y_err: Vec<f64>) -> Self {
+        self.y_err = Some(y_err);
+        self
+    }
+
+    /// The same series in palette slot `slot`.
+    pub fn with_colour(mut self, slot: usize) -> Self {
+        self.colour = Some(slot);
+        self
+    }
+}
+
+/// One histogram: `counts[i]` points in `[edges[i], edges[i+1])`. Counts, not densities.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Bars {
+    pub label: String,
+    /// Bin edges, one more than `counts`.
+    pub edges: Vec<f64>,
+    pub counts: Vec<f64>,
+    /// Palette slot; `None` gives each new label the next free colour.
+    pub colour: Option<usize>,
+}
+
+impl Bars {
+    pub fn new(label: impl Into<String>, edges: Vec<f64>, counts: Vec<f64>) -> Self {
+        Bars {
+            label: label.into(),
+            edges,
+            counts,
+            colour: None,
+        }
+    }
+
+    /// Equal bins of width `(hi − lo) / counts.len()` over `[lo, hi]`.
+    pub fn uniform(label: impl Into<String>, lo: f64, hi: f64, counts: Vec<f64>) -> Self {
+        let n = counts.len().max(1);
+        let edges = (0..=counts.len())
+            .map(|i| lo + (hi - lo) * i as f64 / n as f64)
+            .collect();
+        Bars::new(label, edges, counts)
+    }
+}
+
+/// What a panel draws, in order (later layers on top).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Layer {
+    Series(Series),
+    /// Several histograms, overlaid (translucent, with outlines) or, when `stacked`, each on
+    /// top of the previous ones bin by bin (all `Bars` must then share their edges).
+    Histogram {
+        bars: Vec<Bars>,
+        stacked: bool,
+    },
+    /// A horizontal reference line across the panel (dotted), e.g. an unperturbed value.
+    HLine {
+        y: f64,
+        label: String,
+        colour: Option<usize>,
+    },
+}
+
+impl Layer {
+    /// A reference line with the label's automatic colour.
+    pub fn hline(y: f64, label: impl Into<String>) -> Self {
+        Layer::HLine {
+            y,
+            label: label.into(),
+            colour: None,
+        }
+    }
+}
+
+/// A corner of a plot area.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Corner {
+    #[default]
+    UpperRight,
+    UpperLeft,
+    LowerRight,
+    LowerLeft,
+}
+
+/// A small panel drawn inside its parent's plot area: in `corner`, `width` × `height` as
+/// fractions (0, 1] of that area, e.g. S(ℓ) for ℓ ≤ 100 in the corner of the full S(ℓ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inset {
+    pub panel: Box<Panel>,
+    pub corner: Corner,
+    pub width: f64,
+    pub height: f64,
+}
+
+impl Inset {
+    /// An inset taking 45 % × 45 % of the parent's upper-right corner.
+    pub fn new(panel: Panel) -> Self {
+        Inset {
+            panel: Box::new(panel),
+            corner: Corner::UpperRight,
+            width: 0.45,
+            height: 0.45,
+        }
+    }
+}
+
+/// One set of axes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Panel {
+    pub title: String,
+    pub x_label: String,
+    pub y_label: String,
+    pub x_scale: Scale,
+    pub y_scale: Scale,
+    /// Fixed range (lo < hi, both > 0 on a log axis); `None`: from the data.
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
+    pub layers: Vec<Layer>,
+    pub inset: Option<Inset>,
+}
+
+impl Panel {
+    /// A linear, automatically ranged panel with no layers yet.
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
+        Panel {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            ..Panel::default()
+        }
+    }
+}
+
+/// Panels in a grid, `columns` wide, filled row by row; `size` is the whole image in pixels
+/// (SVG: user units).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    pub title: String,
+    pub panels: Vec<Panel>,
+    pub columns: usize,
+    pub size: (u32, u32),
+}
+
+impl Figure {
+    /// One column per panel up to two, 640 × 480 pixels per panel.
+    pub fn new(title: impl Into<String>, panels: Vec<Panel>) -> Self {
+        let columns = panels.len().clamp(1, 2);
+        let rows = panels.len().div_ceil(columns).max(1);
+        Figure {
+            title: title.into(),
+            panels,
+            columns,
+            size: (640 * columns as u32, 480 * rows as u32 + 40),
+        }
+    }
+}
+
+/// An output format, from a file's extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Png,
+    Svg,
+}
+
+impl Format {
+    /// `.png` or `.svg` (any case); anything else is an error that says so.
+    pub fn from_path(path: &Path) -> Result<Format, PlotError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("png") => Ok(Format::Png),
+            Some("svg") => Ok(Format::Svg),
+            _ => Err(PlotError::Format { path: path.into() }),
+        }
+    }
+}
+
+/// Draws `fig` into `path`; the format comes from the extension (.png / .svg). The file is
+/// written atomically (temporary file + rename) and its folder must exist.
+pub fn render(fig: &Figure, path: &Path) -> Result<(), PlotError> {
+    let format = Format::from_path(path)?;
+    check_folder(path)?;
+    let bytes = render_bytes(fig, format)?;
+    write_bytes(path, &bytes)
+}
+
+/// Draws `fig` into memory: the bytes of a PNG file, or an SVG document's UTF-8 text.
+pub fn render_bytes(fig: &Figure, format: Format) -> Result<Vec<u8>, PlotError> {
+    draw::check_figure(fig)?;
+    font::ensure()?;
+    match format {
+        Format::Png => {
+            let (w, h) = fig.size;
+            let mut rgb = vec![255u8; w as usize * h as usize * 3];
+            {
+                use plotters::prelude::*;
+                let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+                draw::figure(&root, fig, true)?;
+                root.present().map_err(draw::draw_err)?;
+            }
+            encode_png(&rgb, w, h, png::ColorType::Rgb)
+        }
+        Format::Svg => {
+            let mut text = String::new();
+            {
+                use plotters::prelude::*;
+                let root = SVGBackend::with_string(&mut text, fig.size).into_drawing_area();
+                draw::figure(&root, fig, false)?;
+                root.present().map_err(draw::draw_err)?;
+            }
+            Ok(text.into_bytes())
+        }
+    }
+}
+
+/// A folder that does not exist is named in the error, before any drawing is done.
+fn check_folder(path: &Path) -> Result<(), PlotError> {
+    let folder = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if folder.is_dir() {
+        Ok(())
+    } else {
+        Err(PlotError::MissingFolder {
+            path: path.into(),
+            folder,
+        })
+    }
+}
+
+fn write_bytes(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
+    crate::points::write_atomic(path, |w| w.write_all(bytes)).map_err(|source| PlotError::Write {
+        path: path.into(),
+        source,
+    })
+}
+
+/// PNG bytes of an 8-bit RGB or RGBA image.
+fn encode_png(data: &[u8], w: u32, h: u32, colour: png::ColorType) -> Result<Vec<u8>, PlotError> {
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(colour);
+    enc.set_depth(png::BitDepth::Eight);
+    let result = enc
+        .write_header()
+        .and_then(|mut writer| writer.write_image_data(data));
+    result.map_err(|e| PlotError::Draw(format!("PNG encoding failed: {e}")))?;
+    Ok(out)
+}
