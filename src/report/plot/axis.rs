@@ -118,13 +118,15 @@ pub(super) fn ticks(axis: &Axis, max_major: usize) -> Ticks {
 
 /// The smallest step of the form {1, 2, 5}·10ᵏ that puts at most `max` ticks in [lo, hi].
 fn nice_step(lo: f64, hi: f64, max: usize) -> f64 {
-    let raw = (hi - lo) / (max.max(2) - 1) as f64;
-    let mag = 10f64.powf(raw.log10().floor());
-    [1.0, 2.0, 5.0, 10.0]
-        .iter()
-        .map(|m| m * mag)
-        .find(|&s| s >= raw * (1.0 - 1e-9))
-        .unwrap_or(10.0 * mag)
+    let count = |step: f64| ((hi / step + 1e-9).floor() - (lo / step - 1e-9).ceil()) as i64 + 1;
+    let mag = 10f64.powf(((hi - lo) / max.max(1) as f64).log10().floor());
+    // The answer lies within two decades of the first guess.
+    for m in [1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0] {
+        if count(m * mag) <= max as i64 {
+            return m * mag;
+        }
+    }
+    100.0 * mag
 }
 
 fn linear_ticks(lo: f64, hi: f64, max: usize) -> Vec<(f64, String)> {
@@ -220,11 +222,15 @@ fn log_ticks(axis: &Axis, max_major: usize) -> Ticks {
 
 /// `v` with as many decimals as `step` needs; `a×10ᵏ` for very large or small magnitudes.
 pub(super) fn format_linear(v: f64, step: f64) -> String {
-    if v == 0.0 {
+    let step_exp = step.abs().log10().floor() as i32;
+    let mag = if v == 0.0 {
+        0
+    } else {
+        v.abs().log10().floor() as i32
+    };
+    if v == 0.0 && (step_exp >= 5 || step_exp <= -4) {
         return "0".into();
     }
-    let step_exp = step.abs().log10().floor() as i32;
-    let mag = v.abs().log10().floor() as i32;
     if mag >= 5 || mag <= -4 {
         let digits = (mag - step_exp).clamp(0, 15) as usize;
         let mantissa = v / 10f64.powi(mag);
@@ -339,8 +345,8 @@ mod tests {
         assert!(t.minor.iter().all(|&m| m > -3.2 && m < 0.1));
         assert_eq!(
             t.minor.len(),
-            3 * 8 + 1,
-            "2…9 in each full decade, 2 below 10⁻³"
+            3 * 8 + 3,
+            "2…9 in each full decade, 7…9 × 10⁻⁴ below 10⁻³"
         );
         // 2 … 80: one decade only, so 1-2-5 mantissas.
         let axis = Axis {

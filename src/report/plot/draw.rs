@@ -404,6 +404,13 @@ fn layout<DB: DrawingBackend>(area: &Area<DB>, p: &Panel, s: Style, xa: Axis, ya
         }
         max_x -= 1;
     };
+    // A long last tick label (e.g. 1.1×10⁻²⁹⁹) needs more room on the right.
+    let overhang = xt.major.last().map_or(0.0, |(t, l)| {
+        let x = xa.frac(*t) * plot_w;
+        x + font::width(l, s.tick) / 2.0 - plot_w
+    });
+    let right = right.max(overhang + pad * 0.5);
+    let plot_w = (aw - left - right).max(4.0);
     Layout {
         frame: Frame {
             x0: left,
@@ -745,12 +752,10 @@ fn clip(a: Px, b: Px, xa: &Axis, ya: &Axis) -> Option<(Px, Px)> {
             }
         }
     }
-    (t0 <= t1).then(|| {
-        (
-            (a.0 + t0 * dx, a.1 + t0 * dy),
-            (a.0 + t1 * dx, a.1 + t1 * dy),
-        )
-    })
+    (t0 <= t1).then_some((
+        (a.0 + t0 * dx, a.1 + t0 * dy),
+        (a.0 + t1 * dx, a.1 + t1 * dy),
+    ))
 }
 
 /// The drawable pieces of a series as pixel polylines: broken at values that cannot be
