@@ -20,6 +20,8 @@
 //!   (text as `<text>` elements, so labels stay searchable). Files are written atomically
 //!   (temporary file + rename) into a folder that must exist.
 //! - **Text** uses DejaVu Sans, embedded in the crate (`assets/fonts/`): no system fonts.
+//!   PNG text is rasterised from it with ab_glyph; SVG text is `<text>` in "sans-serif"
+//!   at the same em size, so any viewer shows it (and it can be searched and tested).
 //! - **Data are never a reason to panic.** NaN and ±∞ are skipped (a line breaks there),
 //!   as are values ≤ 0 on a log axis; empty series, empty panels, single points and
 //!   all-equal values (zero range) draw a sensible frame. Only structural mistakes are errors
@@ -42,8 +44,15 @@
 //! - **Insets** sit in a corner of their parent's plot area, sized as fractions of it.
 //!
 //! The Voronoi sphere ([`voronoi_sphere`]) rasterises each visible pixel's nearest point
-//! exactly (a cell grid keeps N = 10⁴ near a second) and colours it by that point's
-//! neighbour count.
+//! exactly (a cell grid keeps N = 10⁴ well under a second) and colours it by that point's
+//! neighbour count ([`neighbour_colour`]); [`rasterise_hemisphere`] exposes the raster.
+//!
+//! # Refinements of the first sketch of this API
+//! `Series`, `Bars` and `Layer::HLine` carry `colour: Option<usize>` (palette slot);
+//! `Inset` has `corner`, `width`, `height`; [`render_bytes`] renders into memory;
+//! [`voronoi_sphere_sized`] sets the disc's size. Constructors (`Series::new`,
+//! `Bars::uniform`, `Layer::hline`, `Panel::new`, `Inset::new`, `Figure::new`) fill in the
+//! defaults.
 
 mod axis;
 mod draw;
