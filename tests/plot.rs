@@ -408,6 +408,34 @@ fn log_axes_put_decades_evenly() {
 }
 
 #[test]
+fn a_lone_point_on_a_line_still_shows() {
+    // NaN on both sides: no segment reaches (1, 1), yet it must be drawn, at the centre of
+    // the fixed 0 … 2 square.
+    let mut p = Panel::new("", "", "");
+    p.x_range = Some((0.0, 2.0));
+    p.y_range = Some((0.0, 2.0));
+    p.layers.push(Layer::Series(Series::new(
+        "",
+        vec![0.5, 1.0, 1.5],
+        vec![f64::NAN, 1.0, f64::NAN],
+        Mark::Line,
+    )));
+    let fig = Figure {
+        title: String::new(),
+        panels: vec![p],
+        columns: 1,
+        size: (300, 300),
+    };
+    let (w, _, px) = decode_png(&render_bytes(&fig, Format::Png).unwrap());
+    let blue = blue_over_white(1.0);
+    let hits: Vec<usize> = (0..px.len()).filter(|&i| close(px[i], blue)).collect();
+    assert!(!hits.is_empty(), "the lone point is not drawn");
+    let spread = hits.iter().map(|i| i % w as usize).max().unwrap()
+        - hits.iter().map(|i| i % w as usize).min().unwrap();
+    assert!(spread < 10, "a dot, not a line: {spread} px wide");
+}
+
+#[test]
 fn voronoi_raster_is_the_brute_force_nearest_point() {
     let mut r = rng(7);
     for (n, view) in [

@@ -908,6 +908,26 @@ fn draw_series<DB: DrawingBackend>(
         }
         Mark::Points => {}
     }
+    if matches!(sr.mark, Mark::Line | Mark::Dashed) {
+        // A point with no drawable neighbour makes no segment: show it as a dot, or a
+        // sweep with failed (NaN) cases around a good one would hide it.
+        let ok =
+            |i: usize| fwd(f.xa.scale, sr.x[i]).is_some() && fwd(f.ya.scale, sr.y[i]).is_some();
+        for i in 0..sr.x.len() {
+            let lonely = ok(i) && (i == 0 || !ok(i - 1)) && (i + 1 == sr.x.len() || !ok(i + 1));
+            if !lonely {
+                continue;
+            }
+            let (tx, ty) = (fwd(f.xa.scale, sr.x[i]), fwd(f.ya.scale, sr.y[i]));
+            if let (Some(tx), Some(ty)) = (tx, ty) {
+                if f.xa.contains(tx) && f.ya.contains(ty) {
+                    let r = (lw * 1.5).round().max(2.0) as i32;
+                    area.draw(&Circle::new(ip(f.px(tx, ty)), r, c.filled()))
+                        .map_err(draw_err)?;
+                }
+            }
+        }
+    }
     if matches!(sr.mark, Mark::Points | Mark::LinePoints) {
         for (&x, &y) in sr.x.iter().zip(&sr.y) {
             if let (Some(tx), Some(ty)) = (fwd(f.xa.scale, x), fwd(f.ya.scale, y)) {
