@@ -8,7 +8,9 @@ mod fit;
 mod generate;
 mod measure;
 mod optimize;
+mod paper;
 mod perturb;
+mod plot;
 mod progress;
 mod sweep;
 
@@ -58,6 +60,11 @@ pub enum Command {
     /// The paper's fits on a sweep table: sigmoid in α per N, a + c/√N per α, and the
     /// α → ∞, N → ∞ extrapolations.
     Fit(fit::FitArgs),
+    /// Draw the paper's figures from a sweep table or point files (PNG or SVG).
+    Plot(plot::PlotArgs),
+    /// Reproduce the paper: its sweeps, fits and figures, and index.md with the paper's
+    /// numbers beside ours (`--scale test|quick|full`).
+    Paper(paper::PaperArgs),
     /// List the GPU adapters (name, backend, type, driver, f64/timestamp support, limits).
     Devices(devices::DevicesArgs),
 }
@@ -73,5 +80,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Sweep(a) => sweep::run(*a),
         Command::Perturb(a) => perturb::run(a),
         Command::Fit(a) => fit::run(a),
+        Command::Paper(a) => paper::run(a),
+        Command::Plot(a) => plot::run(a),
     }
 }

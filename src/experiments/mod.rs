@@ -2,7 +2,9 @@
 //! ([`sweep`]), the stability test's noise ([`perturb`]), the paper's fits ([`fit`]) and
 //! the sweep tables they read and write ([`table`]).
 
+pub mod figures;
 pub mod fit;
+pub mod paper;
 pub mod perturb;
 pub mod sweep;
 pub mod table;
@@ -22,6 +24,8 @@ pub enum ExperimentError {
     },
     #[error(transparent)]
     Fit(#[from] fit::FitError),
+    #[error(transparent)]
+    Plot(#[from] crate::report::plot::PlotError),
 }
 
 pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;

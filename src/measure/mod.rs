@@ -4,6 +4,7 @@
 
 pub mod distances;
 pub mod energy;
+pub mod histogram;
 pub mod structure;
 pub mod voronoi;
 

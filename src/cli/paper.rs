@@ -1,0 +1,90 @@
+//! `paper`: the whole paper — sweeps, fits, figures and index.md — into one directory.
+
+use super::args::gpu_options;
+use clap::Args;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use unisphere::backend::BackendKind;
+use unisphere::experiments::paper::{self, Scale};
+use unisphere::experiments::sweep::Settings;
+
+#[derive(Args, Debug)]
+#[command(
+    after_help = "Writes DIR/index.md (the figures and the reproduced numbers next to the paper's),
+DIR/data.json (the numbers behind every figure), DIR/figures/*.png|svg and DIR/tables/*.csv
+(one sweep table per experiment). Rerunning the same command resumes the sweeps.
+
+Examples:
+  unisphere paper --out paper-quick              ≤ 10 minutes on 2 cores
+  unisphere paper --out paper-full --scale full  the paper's range, and N up to 10⁴"
+)]
+pub struct PaperArgs {
+    /// The directory to write into (created if needed).
+    #[arg(long, short, value_name = "DIR")]
+    pub out: PathBuf,
+    /// test: seconds (CI); quick: N ≤ ~1000, α = 1…10; full: N ≤ ~3500, α up to 20, and
+    /// N up to 10⁴ for the extrapolation.
+    #[arg(long, value_enum, default_value_t = Scale::Quick)]
+    pub scale: Scale,
+    /// Cases run at once [default: the number of cores].
+    #[arg(long, short = 'j')]
+    pub jobs: Option<usize>,
+    /// Where energies and gradients are computed (see `optimize --help`).
+    #[arg(long, value_enum, default_value_t = BackendKind::Auto)]
+    pub backend: BackendKind,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+}
+
+pub fn run(a: PaperArgs) -> anyhow::Result<()> {
+    let plan = paper::plan(a.scale);
+    let settings = Settings {
+        backend: a.backend,
+        gpu: gpu_options(None),
+        ..Settings::default()
+    };
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    anyhow::ensure!(jobs >= 1, "--jobs must be ≥ 1");
+    let bar = (!a.quiet).then(|| {
+        let bar = indicatif::ProgressBar::with_draw_target(
+            Some(1),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} {msg:14} [{bar:30}] {pos}/{len}",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
+        );
+        bar
+    });
+    let stop = AtomicBool::new(false);
+    let report = paper::run(
+        &a.out,
+        &plan,
+        &settings,
+        jobs,
+        &stop,
+        &|stage, done, total| {
+            if let Some(b) = &bar {
+                b.set_message(stage.to_string());
+                b.set_length(total.max(1) as u64);
+                b.set_position(done as u64);
+            }
+        },
+    )?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    eprintln!(
+        "wrote {} figures, data.json and index.md to {} in {:.0} s",
+        report.figures.len(),
+        a.out.display(),
+        report.seconds
+    );
+    Ok(())
+}

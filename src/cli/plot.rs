@@ -1,0 +1,185 @@
+//! `plot`: the paper's figures from a sweep table or from point files.
+
+use super::args::read_points;
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use std::path::PathBuf;
+use unisphere::experiments::figures;
+use unisphere::experiments::table;
+use unisphere::report::plot;
+
+#[derive(Args, Debug)]
+#[command(after_help = "Examples:
+  unisphere plot table -i alpha.csv -x alpha -y fp_std_over_mean --by n_points -o ratio.png
+  unisphere plot voronoi -i best.npy -o cells.svg
+  unisphere plot distances -i lp.npy -i spiral.csv -o g.png
+  unisphere plot structure -i best.npy --lmax 200 -o s.png
+The format follows the extension: .png or .svg.")]
+pub struct PlotArgs {
+    #[command(subcommand)]
+    pub what: PlotCommand,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum PlotCommand {
+    /// Two columns of a sweep table, a series per value of --by.
+    Table {
+        /// A sweep table (.csv or .jsonl).
+        #[arg(short, long)]
+        input: PathBuf,
+        /// The x column (e.g. n_points, alpha).
+        #[arg(short)]
+        x: String,
+        /// The y column (e.g. fp_std_over_mean, fp_std, energy).
+        #[arg(short)]
+        y: String,
+        /// One series per value of this column (e.g. alpha, potential, n_points).
+        #[arg(long)]
+        by: Option<String>,
+        /// Logarithmic x axis.
+        #[arg(long)]
+        log_x: bool,
+        /// Logarithmic y axis.
+        #[arg(long)]
+        log_y: bool,
+        /// The figure (.png or .svg).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// The visible hemisphere's Voronoi cells, coloured by neighbour count (defects stand out).
+    Voronoi {
+        /// Points (.csv, .xyz, .npy, .json).
+        #[arg(short, long)]
+        input: PathBuf,
+        /// The direction the sphere is seen from, x,y,z.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            num_args = 3,
+            default_value = "0.30,-0.89,0.34"
+        )]
+        view: Vec<f64>,
+        /// The figure (.png or .svg).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// For each file: the number of points at distance r (a), by pair type (b), and the
+    /// distance, scalar-product and angle densities against the random laws (c); three
+    /// figures, named OUTPUT, OUTPUT-types and OUTPUT-random.
+    Distances {
+        /// Point files, one panel each (repeat -i).
+        #[arg(short, long, required = true)]
+        input: Vec<PathBuf>,
+        /// The first figure (.png or .svg).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// S(ℓ) (inset ℓ ≤ 100) and the spherical cap variance of each file.
+    Structure {
+        /// Point files, one curve each (repeat -i).
+        #[arg(short, long, required = true)]
+        input: Vec<PathBuf>,
+        /// Largest ℓ of S(ℓ).
+        #[arg(long, default_value_t = 200)]
+        lmax: usize,
+        /// Random cap centres per angle of the cap variance.
+        #[arg(long, default_value_t = 20_000)]
+        caps: usize,
+        /// The figure (.png or .svg).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+fn name_of(p: &std::path::Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+/// OUTPUT with `-suffix` before its extension.
+fn sibling(out: &std::path::Path, suffix: &str) -> PathBuf {
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    out.with_file_name(format!("{stem}-{suffix}.{ext}"))
+}
+
+pub fn run(a: PlotArgs) -> anyhow::Result<()> {
+    let written = match a.what {
+        PlotCommand::Table {
+            input,
+            x,
+            y,
+            by,
+            log_x,
+            log_y,
+            output,
+        } => {
+            let rows = table::read(&input)?;
+            anyhow::ensure!(
+                !rows.is_empty(),
+                "{}: the table has no rows",
+                input.display()
+            );
+            let fig = figures::table(&rows, (&x, &y), by.as_deref(), (log_x, log_y))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
+            plot::render(&fig, &output)?;
+            vec![output]
+        }
+        PlotCommand::Voronoi {
+            input,
+            view,
+            output,
+        } => {
+            let set = read_points(&input)?;
+            let v = glam::DVec3::new(view[0], view[1], view[2]);
+            anyhow::ensure!(
+                v.length() > 0.0 && v.is_finite(),
+                "--view must be a non-zero direction"
+            );
+            let vor = unisphere::measure::voronoi::voronoi(&set.points)
+                .with_context(|| format!("{}: Voronoi cells", input.display()))?;
+            let title = format!("{}: {} defects", name_of(&input), vor.defects.len());
+            plot::voronoi_sphere(&set.points, &vor.degree, v.normalize(), &title, &output)?;
+            vec![output]
+        }
+        PlotCommand::Distances { input, output } => {
+            let mut sets = Vec::new();
+            for p in &input {
+                let set = read_points(p)?;
+                sets.push(figures::distances(&name_of(p), &set, None)?);
+            }
+            let (types, laws) = (sibling(&output, "types"), sibling(&output, "random"));
+            plot::render(&figures::distance_histograms(&sets), &output)?;
+            plot::render(&figures::pair_types(&sets), &types)?;
+            plot::render(&figures::random_laws(&sets), &laws)?;
+            vec![output, types, laws]
+        }
+        PlotCommand::Structure {
+            input,
+            lmax,
+            caps,
+            output,
+        } => {
+            anyhow::ensure!(lmax >= 1, "--lmax must be ≥ 1");
+            anyhow::ensure!(caps >= 1, "--caps must be ≥ 1");
+            let mut sets = Vec::new();
+            for p in &input {
+                let set = read_points(p)?;
+                sets.push(figures::hyper(&name_of(p), &set, lmax, caps));
+            }
+            plot::render(&figures::hyperuniformity(&sets), &output)?;
+            vec![output]
+        }
+    };
+    for w in written {
+        eprintln!("wrote {}", w.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,649 @@
+//! The paper's figures, built from data: each function returns a [`Figure`] (or writes a
+//! Voronoi sphere) that `paper` and `plot` render. The data structs are what `paper` stores
+//! in data.json.
+
+use super::fit::{Model, PaperFits};
+use super::sweep::Row;
+use super::Result;
+use crate::measure::{self, distances, histogram, structure, voronoi};
+use crate::potential::{default_r0, Kind};
+use crate::report::plot::{Bars, Corner, Figure, Inset, Layer, Mark, Panel, Scale, Series};
+use crate::PointSet;
+use glam::DVec3;
+
+/// Bins over [0, 2] (or [0, π], [−1, 1]) of the distance figures.
+pub const BINS: usize = 200;
+/// Bins over the first peak of the typed histogram.
+pub const PEAK_BINS: usize = 30;
+
+/// One set of the distance figures (a)–(c): before, and after an optimization where there
+/// was one.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Distances {
+    pub name: String,
+    pub n: usize,
+    /// Points at distance r per point, per bin of [0, 2] (ordered-pair counts / N).
+    pub hist_before: Vec<f64>,
+    pub hist_after: Option<Vec<f64>>,
+    /// The final set by type of pair: whole range and first peak (ordered-pair counts).
+    pub types_full: measure::TypedHistogram,
+    pub types_peak: measure::TypedHistogram,
+    /// Defects of the final set.
+    pub defects: usize,
+    /// Densities of r, u = cos θ and θ of the first set, `BINS` bins.
+    pub density_r: Vec<f64>,
+    pub density_u: Vec<f64>,
+    pub density_theta: Vec<f64>,
+}
+
+fn counts_per_point(pts: &[DVec3]) -> Vec<f64> {
+    let none = vec![false; pts.len()];
+    let h = histogram::typed_counts(pts, &none, (0.0, 2.0), BINS);
+    h.normal_normal
+        .iter()
+        .map(|&c| c as f64 / pts.len() as f64)
+        .collect()
+}
+
+/// The data of figures (a)–(c) for `before` and, optionally, its optimized `after`.
+pub fn distances(name: &str, before: &PointSet, after: Option<&PointSet>) -> Result<Distances> {
+    let last = after.unwrap_or(before);
+    let n = last.len();
+    if n < 4 {
+        return Err(crate::error::Error::TooFewPoints {
+            what: "the distance figures (the first peak has 6(N−2) pairs)",
+            min: 4,
+            got: n,
+        }
+        .into());
+    }
+    let vor = voronoi::voronoi(&last.points)?;
+    let defect: Vec<bool> = vor.degree.iter().map(|&d| d != 6).collect();
+    let sorted = distances::smallest_pairs(&last.points, distances::pairs_needed(n, 0));
+    let fp = distances::first_peak(&sorted, n);
+    let dens = distances::histograms(&before.points, BINS);
+    Ok(Distances {
+        name: name.to_string(),
+        n,
+        hist_before: counts_per_point(&before.points),
+        hist_after: after.map(|a| counts_per_point(&a.points)),
+        types_full: histogram::typed_counts(&last.points, &defect, (0.0, 2.0), BINS),
+        types_peak: histogram::typed_counts(&last.points, &defect, (fp.min, fp.max), PEAK_BINS),
+        defects: vor.defects.len(),
+        density_r: dens.r,
+        density_u: dens.u,
+        density_theta: dens.theta,
+    })
+}
+
+/// The S(ℓ) and cap-variance data of one set (figure d).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Hyper {
+    pub name: String,
+    pub n: usize,
+    pub s: Vec<f64>,
+    /// S vanishes at every odd ℓ (an antipodal set, like LP): only even ℓ are drawn.
+    pub antipodal: bool,
+    pub theta: Vec<f64>,
+    pub cap_variance: Vec<f64>,
+    pub cap_variance_over_area: Vec<f64>,
+}
+
+/// S(ℓ) for ℓ ≤ `lmax` and the Monte Carlo cap variance over `centres` random caps.
+pub fn hyper(name: &str, set: &PointSet, lmax: usize, centres: usize) -> Hyper {
+    let s = structure::structure_factor(&set.points, lmax);
+    let odd_max = s
+        .iter()
+        .skip(1)
+        .step_by(2)
+        .fold(0.0f64, |a, &v| a.max(v.abs()));
+    let theta = structure::default_angles();
+    let (mc, _) = structure::cap_variance_mc(&set.points, &theta, centres, 1);
+    let over = theta
+        .iter()
+        .zip(&mc)
+        .map(|(t, v)| v / (2.0 * std::f64::consts::PI * (1.0 - t.cos())))
+        .collect();
+    Hyper {
+        name: name.to_string(),
+        n: set.len(),
+        antipodal: lmax >= 1 && odd_max < 1e-9,
+        s,
+        theta,
+        cap_variance: mc,
+        cap_variance_over_area: over,
+    }
+}
+
+fn bars_per_point(label: &str, edges: &[f64], counts: &[usize], n: usize) -> Bars {
+    Bars::new(
+        label,
+        edges.to_vec(),
+        counts.iter().map(|&c| c as f64 / n as f64).collect(),
+    )
+}
+
+fn centres(lo: f64, hi: f64, bins: usize) -> Vec<f64> {
+    (0..bins)
+        .map(|k| lo + (hi - lo) * (k as f64 + 0.5) / bins as f64)
+        .collect()
+}
+
+fn series_by(
+    rows: &[&Row],
+    label: String,
+    mark: Mark,
+    x: impl Fn(&Row) -> f64,
+    y: impl Fn(&Row) -> f64,
+) -> Series {
+    let mut pts: Vec<(f64, f64)> = rows.iter().map(|r| (x(r), y(r))).collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (xs, ys) = pts.into_iter().unzip();
+    Series::new(label, xs, ys, mark)
+}
+
+fn wide(mut fig: Figure, columns: usize, size: (u32, u32)) -> Figure {
+    fig.columns = columns.max(1);
+    fig.size = size;
+    fig
+}
+
+/// (a) Histograms of the number of points at distance r, before and after.
+pub fn distance_histograms(sets: &[Distances]) -> Figure {
+    let w = 2.0 / BINS as f64;
+    let edges: Vec<f64> = (0..=BINS).map(|k| w * k as f64).collect();
+    let panels = sets
+        .iter()
+        .map(|c| {
+            let mut p = Panel::new(&c.name, "r", "points at distance r (per point, per bin)");
+            let mut bars = vec![Bars::new("before GD", edges.clone(), c.hist_before.clone())];
+            if let Some(after) = &c.hist_after {
+                bars.push(Bars::new("after GD", edges.clone(), after.clone()));
+            }
+            p.layers.push(Layer::Histogram {
+                bars,
+                stacked: false,
+            });
+            p
+        })
+        .collect();
+    Figure::new("Distances between points", panels)
+}
+
+/// (b) Stacked histograms by pair type: the whole range (top) and the first peak (bottom).
+pub fn pair_types(sets: &[Distances]) -> Figure {
+    let mut panels = Vec::new();
+    for (range, peak) in [("whole range", false), ("first peak", true)] {
+        for c in sets {
+            let h = if peak { &c.types_peak } else { &c.types_full };
+            let mut p = Panel::new(
+                format!("{} ({range}, {} defects)", c.name, c.defects),
+                "r",
+                "points per point, per bin",
+            );
+            p.layers.push(Layer::Histogram {
+                bars: vec![
+                    bars_per_point("normal–normal", &h.edges, &h.normal_normal, c.n),
+                    bars_per_point("normal–defect", &h.edges, &h.normal_defect, c.n),
+                    bars_per_point("defect–defect", &h.edges, &h.defect_defect, c.n),
+                ],
+                stacked: true,
+            });
+            panels.push(p);
+        }
+    }
+    let cols = sets.len();
+    wide(
+        Figure::new("Distances by pair type (stacked)", panels),
+        cols,
+        (500 * cols.max(2) as u32, 1000),
+    )
+}
+
+/// (c) Densities of distances, scalar products and angles against the random-case laws
+/// r/2, 1/2 and sin θ / 2.
+pub fn random_laws(sets: &[Distances]) -> Figure {
+    type Law = (&'static str, &'static str, f64, f64, fn(f64) -> f64);
+    let laws: [Law; 3] = [
+        ("distances", "r", 0.0, 2.0, |r| r / 2.0),
+        ("scalar products", "u = cos θ", -1.0, 1.0, |_| 0.5),
+        ("angles", "θ", 0.0, std::f64::consts::PI, |t| t.sin() / 2.0),
+    ];
+    let panels = laws
+        .iter()
+        .enumerate()
+        .map(|(k, (title, xl, lo, hi, law))| {
+            let x = centres(*lo, *hi, BINS);
+            let mut p = Panel::new(*title, *xl, "probability density");
+            for c in sets {
+                let y = match k {
+                    0 => c.density_r.clone(),
+                    1 => c.density_u.clone(),
+                    _ => c.density_theta.clone(),
+                };
+                p.layers.push(Layer::Series(Series::new(
+                    &c.name,
+                    x.clone(),
+                    y,
+                    Mark::Line,
+                )));
+            }
+            p.layers.push(Layer::Series(Series::new(
+                "random",
+                x.clone(),
+                x.iter().map(|&v| law(v)).collect(),
+                Mark::Dashed,
+            )));
+            p
+        })
+        .collect();
+    wide(
+        Figure::new("Against points placed at random", panels),
+        3,
+        (1800, 600),
+    )
+}
+
+/// (d) S(ℓ) with an inset for ℓ ≤ 100 (even ℓ only for antipodal sets), the cap variance
+/// σ²(θ) and σ²/area.
+pub fn hyperuniformity(sets: &[Hyper]) -> Figure {
+    let mut sp = Panel::new("structure factor", "ℓ", "S(ℓ)");
+    let mut inset = Panel::new("ℓ ≤ 100", "ℓ", "S(ℓ)");
+    let mut top = 0.0f64;
+    for (k, h) in sets.iter().enumerate() {
+        let (l, s): (Vec<f64>, Vec<f64>) = (1..h.s.len())
+            .filter(|l| !h.antipodal || l % 2 == 0)
+            .map(|l| (l as f64, h.s[l]))
+            .unzip();
+        let label = if h.antipodal {
+            format!("{} (even ℓ)", h.name)
+        } else {
+            h.name.clone()
+        };
+        let (li, si): (Vec<f64>, Vec<f64>) = l
+            .iter()
+            .zip(&s)
+            .filter(|(l, _)| **l <= 100.0)
+            .map(|(a, b)| (*a, *b))
+            .unzip();
+        top = s.iter().fold(top, |a: f64, &v| a.max(v));
+        sp.layers.push(Layer::Series(
+            Series::new(&label, l, s, Mark::Line).with_colour(k),
+        ));
+        // The main legend names the curves; the inset repeats their colours.
+        inset.layers.push(Layer::Series(
+            Series::new("", li, si, Mark::Line).with_colour(k),
+        ));
+    }
+    sp.layers.push(Layer::HLine {
+        y: 1.0,
+        label: "S = 1 (random)".into(),
+        colour: Some(sets.len()),
+    });
+    // Head room above the curves holds the inset (upper left) and the legend (upper right).
+    sp.y_range = Some((0.0, 2.2 * top.max(1.0)));
+    sp.inset = Some(Inset {
+        corner: Corner::UpperLeft,
+        width: 0.5,
+        height: 0.45,
+        ..Inset::new(inset)
+    });
+    let mut cap = Panel::new("spherical cap variance", "θ (rad)", "σ²(θ)");
+    let mut cap_n = Panel::new("normalized by the cap area", "θ (rad)", "σ²(θ) / s(θ)");
+    for (k, h) in sets.iter().enumerate() {
+        cap.layers.push(Layer::Series(
+            Series::new(
+                &h.name,
+                h.theta.clone(),
+                h.cap_variance.clone(),
+                Mark::LinePoints,
+            )
+            .with_colour(k),
+        ));
+        cap_n.layers.push(Layer::Series(
+            Series::new(
+                &h.name,
+                h.theta.clone(),
+                h.cap_variance_over_area.clone(),
+                Mark::LinePoints,
+            )
+            .with_colour(k),
+        ));
+    }
+    wide(
+        Figure::new("Hyperuniformity", vec![sp, cap, cap_n]),
+        3,
+        (1800, 600),
+    )
+}
+
+type Get = fn(&Row) -> f64;
+
+/// (e) First-peak mean (with r0), mean − min, STD and STD/mean vs N under one potential,
+/// before (the start) and after GD, a series per α. None without rows of that potential.
+pub fn first_peak_vs_n(rows: &[Row], kind: Kind) -> Option<Figure> {
+    let rows: Vec<&Row> = rows.iter().filter(|r| r.potential == kind).collect();
+    let mut alphas: Vec<f64> = rows.iter().map(|r| r.alpha).collect();
+    alphas.sort_by(f64::total_cmp);
+    alphas.dedup();
+    let a0 = *alphas.first()?;
+    let first: Vec<&Row> = rows.iter().copied().filter(|r| r.alpha == a0).collect();
+    let measures: [(&str, Get, Get, Scale); 4] = [
+        ("mean", |r| r.fp_mean, |r| r.start_fp_mean, Scale::Log),
+        (
+            "mean − min",
+            |r| r.fp_mean_minus_min,
+            |r| r.start_fp_mean_minus_min,
+            Scale::Log,
+        ),
+        ("STD", |r| r.fp_std, |r| r.start_fp_std, Scale::Log),
+        (
+            "STD/mean",
+            |r| r.fp_std_over_mean,
+            |r| r.start_fp_std_over_mean,
+            Scale::Linear,
+        ),
+    ];
+    let n_of = |r: &Row| r.n_points as f64;
+    let panels = measures
+        .iter()
+        .map(|(name, after, before, yscale)| {
+            let mut p = Panel::new(format!("first-peak {name}"), "N", *name);
+            p.x_scale = Scale::Log;
+            p.y_scale = *yscale;
+            p.layers.push(Layer::Series(series_by(
+                &first,
+                "start, before GD".into(),
+                Mark::LinePoints,
+                n_of,
+                before,
+            )));
+            for &a in &alphas {
+                let sel: Vec<&Row> = rows.iter().copied().filter(|r| r.alpha == a).collect();
+                p.layers.push(Layer::Series(series_by(
+                    &sel,
+                    format!("{kind} α={a}"),
+                    Mark::LinePoints,
+                    n_of,
+                    after,
+                )));
+            }
+            if *name == "mean" {
+                let (ns, r0): (Vec<f64>, Vec<f64>) = first
+                    .iter()
+                    .map(|r| (r.n_points as f64, default_r0(r.n_points)))
+                    .unzip();
+                p.layers.push(Layer::Series(Series::new(
+                    "r0 = √(16η/N)",
+                    ns,
+                    r0,
+                    Mark::Dashed,
+                )));
+            }
+            p
+        })
+        .collect();
+    Some(Figure::new(format!("First peak vs N, {kind}"), panels))
+}
+
+fn grid(lo: f64, hi: f64) -> Vec<f64> {
+    (0..=100)
+        .map(|k| lo + (hi - lo) * k as f64 / 100.0)
+        .collect()
+}
+
+/// (f) STD/mean vs α with the sigmoid fits and the N → ∞ curve; vs 1/√N with the linear
+/// fits; a(α) and c(α) with their sigmoid and exponential fits.
+pub fn extrapolation(rows: &[Row], f: &PaperFits) -> Figure {
+    let mut pa = Panel::new("STD/mean vs α, sigmoid fits", "α", "STD/mean");
+    for (slot, s) in f.alpha_sigmoid.iter().enumerate() {
+        let sel: Vec<&Row> = rows.iter().filter(|r| r.n_points == s.n_points).collect();
+        pa.layers.push(Layer::Series(
+            series_by(
+                &sel,
+                format!("N={}", s.n_points),
+                Mark::Points,
+                |r| r.alpha,
+                |r| r.fp_std_over_mean,
+            )
+            .with_colour(slot),
+        ));
+        let (lo, hi) = min_max(sel.iter().map(|r| r.alpha));
+        let xs = grid(lo, hi);
+        let ys = xs
+            .iter()
+            .map(|&x| Model::Sigmoid.eval(&[s.A, s.B, s.C], x))
+            .collect();
+        pa.layers.push(Layer::Series(
+            Series::new("", xs, ys, Mark::Dashed).with_colour(slot),
+        ));
+    }
+    let (alo, ahi) = min_max(rows.iter().map(|r| r.alpha));
+    if let Some(a) = &f.a_sigmoid {
+        let xs = grid(alo, ahi);
+        let ys = xs
+            .iter()
+            .map(|&x| Model::Sigmoid.eval(&[a.A, a.B, a.C], x))
+            .collect();
+        pa.layers.push(Layer::Series(
+            Series::new("N → ∞", xs, ys, Mark::Line).with_colour(f.alpha_sigmoid.len()),
+        ));
+    }
+    let mut pn = Panel::new("STD/mean vs 1/√N, linear fits", "1/√N", "STD/mean");
+    let inv = |r: &Row| 1.0 / (r.n_points as f64).sqrt();
+    for (slot, nf) in f.n_fit.iter().enumerate() {
+        let sel: Vec<&Row> = rows.iter().filter(|r| r.alpha == nf.alpha).collect();
+        pn.layers.push(Layer::Series(
+            series_by(&sel, format!("α={}", nf.alpha), Mark::Points, inv, |r| {
+                r.fp_std_over_mean
+            })
+            .with_colour(slot),
+        ));
+        let xmax = sel.iter().map(|r| inv(r)).fold(0.0, f64::max);
+        pn.layers.push(Layer::Series(
+            Series::new(
+                "",
+                vec![0.0, xmax],
+                vec![nf.a, nf.a + nf.c * xmax],
+                Mark::Dashed,
+            )
+            .with_colour(slot),
+        ));
+    }
+    let xs: Vec<f64> = f.n_fit.iter().map(|n| n.alpha).collect();
+    let err = |e: Option<f64>| e.unwrap_or(0.0);
+    let mut pa_inf = Panel::new("STD/mean(∞; α), sigmoid fit", "α", "a(α)");
+    pa_inf.layers.push(Layer::Series(
+        Series::new(
+            "a(α)",
+            xs.clone(),
+            f.n_fit.iter().map(|n| n.a).collect(),
+            Mark::Points,
+        )
+        .with_err(f.n_fit.iter().map(|n| err(n.a_err)).collect()),
+    ));
+    let mut pc = Panel::new("c(α), exponential fit", "α", "c(α)");
+    pc.layers.push(Layer::Series(
+        Series::new(
+            "c(α)",
+            xs.clone(),
+            f.n_fit.iter().map(|n| n.c).collect(),
+            Mark::Points,
+        )
+        .with_err(f.n_fit.iter().map(|n| err(n.c_err)).collect()),
+    ));
+    let (lo, hi) = min_max(xs.iter().copied());
+    let g = grid(lo, hi);
+    if let Some(a) = &f.a_sigmoid {
+        let ys = g
+            .iter()
+            .map(|&x| Model::Sigmoid.eval(&[a.A, a.B, a.C], x))
+            .collect();
+        pa_inf.layers.push(Layer::Series(Series::new(
+            "sigmoid fit",
+            g.clone(),
+            ys,
+            Mark::Dashed,
+        )));
+    }
+    if let Some(c) = &f.c_exponential {
+        let ys = g
+            .iter()
+            .map(|&x| Model::Exponential.eval(&[c.c_inf, c.d, c.tau], x))
+            .collect();
+        pc.layers.push(Layer::Series(Series::new(
+            "exponential fit",
+            g.clone(),
+            ys,
+            Mark::Dashed,
+        )));
+    }
+    wide(
+        Figure::new(
+            format!("The α → ∞ and N → ∞ extrapolations ({})", f.potential),
+            vec![pa, pn, pa_inf, pc],
+        ),
+        2,
+        (1600, 1200),
+    )
+}
+
+fn min_max(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    })
+}
+
+/// (g) STD and STD/mean vs N for perturbed sets before and after GD, with the unperturbed
+/// values (`clean`: noise-free rows of the same sweep grid).
+pub fn stability(noise: &[Row], clean: &[Row], alphas: &[f64]) -> Figure {
+    let mut panels = Vec::new();
+    let n_of = |r: &Row| r.n_points as f64;
+    let measures: [(&str, Get, Get); 2] = [
+        ("STD", |r| r.fp_std, |r| r.start_fp_std),
+        (
+            "STD/mean",
+            |r| r.fp_std_over_mean,
+            |r| r.start_fp_std_over_mean,
+        ),
+    ];
+    for (name, after, before) in measures {
+        let s = noise.first().map_or(0.0, |r| r.noise);
+        let mut p = Panel::new(format!("{name} with noise {s}·r0"), "N", name);
+        p.x_scale = Scale::Log;
+        p.y_scale = Scale::Log;
+        for (k, &a) in alphas.iter().enumerate() {
+            let sel: Vec<&Row> = noise.iter().filter(|r| r.alpha == a).collect();
+            let un: Vec<&Row> = clean.iter().filter(|r| r.alpha == a).collect();
+            let slot = 3 * k;
+            p.layers.push(Layer::Series(
+                series_by(
+                    &sel,
+                    format!("α={a}: perturbed, before GD"),
+                    Mark::Points,
+                    n_of,
+                    before,
+                )
+                .with_colour(slot),
+            ));
+            p.layers.push(Layer::Series(
+                series_by(
+                    &sel,
+                    format!("α={a}: perturbed, after GD"),
+                    Mark::Points,
+                    n_of,
+                    after,
+                )
+                .with_colour(slot + 1),
+            ));
+            p.layers.push(Layer::Series(
+                series_by(
+                    &un,
+                    format!("α={a}: unperturbed, after GD"),
+                    Mark::Line,
+                    n_of,
+                    after,
+                )
+                .with_colour(slot + 2),
+            ));
+        }
+        if let Some(&a0) = alphas.first() {
+            let start: Vec<&Row> = clean.iter().filter(|r| r.alpha == a0).collect();
+            p.layers.push(Layer::Series(series_by(
+                &start,
+                "start (no noise, no GD)".into(),
+                Mark::Dashed,
+                n_of,
+                before,
+            )));
+        }
+        panels.push(p);
+    }
+    wide(Figure::new("Stability under noise", panels), 2, (1600, 700))
+}
+
+/// Any two numeric columns of a sweep table, a series per value of `by` (e.g. alpha).
+pub fn table(
+    rows: &[Row],
+    (x, y): (&str, &str),
+    by: Option<&str>,
+    (log_x, log_y): (bool, bool),
+) -> std::result::Result<Figure, String> {
+    let values: Vec<serde_json::Map<String, serde_json::Value>> = rows
+        .iter()
+        .map(|r| match serde_json::to_value(r) {
+            Ok(serde_json::Value::Object(m)) => m,
+            _ => unreachable!("a row serializes to an object"),
+        })
+        .collect();
+    let columns = super::table::COLUMNS.join(", ");
+    let num = |m: &serde_json::Map<String, serde_json::Value>,
+               c: &str|
+     -> std::result::Result<f64, String> {
+        match m.get(c) {
+            Some(v) => Ok(v.as_f64().unwrap_or(f64::NAN)),
+            None => Err(format!("no column {c:?}; the columns are {columns}")),
+        }
+    };
+    let key = |m: &serde_json::Map<String, serde_json::Value>| -> String {
+        by.and_then(|b| m.get(b))
+            .map(|v| match v {
+                serde_json::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            })
+            .unwrap_or_default()
+    };
+    if let Some(b) = by {
+        if !super::table::COLUMNS.contains(&b) {
+            return Err(format!("no column {b:?}; the columns are {columns}"));
+        }
+    }
+    let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for m in &values {
+        let (k, p) = (key(m), (num(m, x)?, num(m, y)?));
+        match groups.iter_mut().find(|g| g.0 == k) {
+            Some(g) => g.1.push(p),
+            None => groups.push((k, vec![p])),
+        }
+    }
+    // Numeric groups in numeric order, names in the table's order.
+    groups.sort_by(|a, b| match (a.0.parse::<f64>(), b.0.parse::<f64>()) {
+        (Ok(p), Ok(q)) => p.total_cmp(&q),
+        _ => std::cmp::Ordering::Equal,
+    });
+    let mut panel = Panel::new(format!("{y} vs {x}"), x, y);
+    panel.x_scale = if log_x { Scale::Log } else { Scale::Linear };
+    panel.y_scale = if log_y { Scale::Log } else { Scale::Linear };
+    for (k, mut pts) in groups {
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (xs, ys) = pts.into_iter().unzip();
+        let label = match by {
+            Some(b) => format!("{b} = {k}"),
+            None => y.to_string(),
+        };
+        panel
+            .layers
+            .push(Layer::Series(Series::new(label, xs, ys, Mark::LinePoints)));
+    }
+    Ok(Figure::new("", vec![panel]))
+}
