@@ -37,6 +37,16 @@ pub enum Error {
     IsaUnavailable(&'static str),
     #[error("the triangulation failed (are the points distinct and not all on one circle?)")]
     Triangulation,
+    /// A stop was requested (Ctrl-C) before the work finished.
+    #[error("interrupted")]
+    Interrupted,
+    /// More memory than the limit allows, estimated before allocating.
+    #[error(
+        "{what} needs about {} of memory, more than the limit of {}",
+        crate::limits::human_bytes(*need),
+        crate::limits::human_bytes(*limit)
+    )]
+    TooLarge { what: String, need: u64, limit: u64 },
     #[error("{}: cannot write: {source}", path.display())]
     Write {
         path: PathBuf,

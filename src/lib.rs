@@ -29,6 +29,7 @@
 pub mod backend;
 pub mod error;
 pub mod generate;
+pub mod limits;
 pub mod measure;
 pub mod optimize;
 pub mod points;

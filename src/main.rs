@@ -27,10 +27,22 @@ fn main() -> ExitCode {
     if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
         std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
     }
+    // `unisphere measure … | head -1`: a closed pipe ends the process quietly, as it does
+    // for cat or grep, instead of a panic in println!. (Files are not pipes: an atomic write
+    // to disk never sees SIGPIPE.)
+    #[cfg(unix)]
+    // SAFETY: restoring a default signal disposition before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let _ = log::set_logger(&StderrLog).map(|()| log::set_max_level(log::LevelFilter::Warn));
     let args = cli::Cli::parse();
     match cli::execute(args) {
         Ok(()) => ExitCode::SUCCESS,
+        // What was saved, and how to resume, is printed where it happened.
+        Err(e) if e.downcast_ref::<cli::interrupt::Interrupted>().is_some() => {
+            ExitCode::from(cli::interrupt::EXIT_CODE)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(1)

@@ -1,5 +1,6 @@
-//! `PointSet`: N unit vectors in f64, and the file formats users exchange them in
-//! (CSV with an `x,y,z` header, whitespace `.xyz`, numpy `.npy` float64 (N,3), JSON).
+//! `PointSet`: N unit vectors in f64, and the file formats users exchange them in (CSV with
+//! `x,y,z`, `theta,phi` or `lon,lat` columns, whitespace or molecular `.xyz`, numpy `.npy`
+//! float64 (N,3), JSON); see [`Format`].
 
 use glam::DVec3;
 use std::fmt;
@@ -34,16 +35,43 @@ impl fmt::Display for PointsError {
     }
 }
 
-/// File formats, chosen by extension.
+/// File formats. Reading tells the variants of one extension apart by their content;
+/// writing takes the variant asked for (the extension's default otherwise).
+///
+/// - `csv`: a header, then one point a line. `x,y,z` are Cartesian coordinates;
+///   `theta,phi` are healpy's spherical coordinates in radians (θ the colatitude in [0, π],
+///   from +z; φ the longitude from +x towards +y); `lon,lat` are degrees (lat = 90° − θ).
+/// - `xyz`: whitespace-separated `x y z` lines (`.txt` too), or molecular XYZ as the
+///   Cambridge Cluster Database and molecular viewers write it: a count line, a comment
+///   line, then `symbol x y z` lines (written with the symbol `X`).
+/// - `npy`: numpy float64 (or float32) arrays of shape (N, 3).
+/// - `json`: `[[x, y, z], …]` or `{"points": [[x, y, z], …]}`.
+///
+/// `.dat` is refused: it names no layout.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum Format {
+    /// CSV with an `x,y,z` header.
     Csv,
+    /// CSV with a `theta,phi` header: healpy's colatitude and longitude in radians.
+    #[cfg_attr(feature = "cli", value(name = "theta-phi"))]
+    ThetaPhi,
+    /// CSV with a `lon,lat` header, in degrees.
+    #[cfg_attr(feature = "cli", value(name = "lon-lat"))]
+    LonLat,
+    /// Whitespace-separated `x y z` lines.
     Xyz,
+    /// Molecular XYZ: a count line, a comment line, `symbol x y z` lines.
+    #[cfg_attr(feature = "cli", value(name = "xyz-molecular"))]
+    XyzMolecular,
+    /// numpy `.npy`, float64, shape (N, 3).
     Npy,
+    /// JSON `{"n": N, "points": [[x, y, z], …]}`.
     Json,
 }
 
 impl Format {
+    /// The format an extension names (its default variant), or why there is none.
     pub fn from_path(path: &Path) -> Result<Format, String> {
         let ext = path
             .extension()
@@ -51,14 +79,89 @@ impl Format {
             .map(|e| e.to_ascii_lowercase());
         match ext.as_deref() {
             Some("csv") => Ok(Format::Csv),
-            Some("xyz") | Some("txt") | Some("dat") => Ok(Format::Xyz),
+            Some("xyz") | Some("txt") => Ok(Format::Xyz),
             Some("npy") => Ok(Format::Npy),
             Some("json") => Ok(Format::Json),
-            _ => Err(format!(
-                "{}: unknown point-file extension; use .csv, .xyz (or .txt), .npy or .json",
-                path.display()
-            )),
+            Some("dat") => Err(
+                "`.dat` names no layout; rename the file to .xyz (whitespace columns) or .csv, \
+                 or give its format"
+                    .into(),
+            ),
+            _ => Err(
+                "unknown point-file extension; use .csv, .xyz (or .txt), .npy or .json, \
+                 or give the format"
+                    .into(),
+            ),
         }
+    }
+
+    /// Formats that share a reader: the content tells them apart.
+    fn family(self) -> Format {
+        match self {
+            Format::Csv | Format::ThetaPhi | Format::LonLat => Format::Csv,
+            Format::Xyz | Format::XyzMolecular => Format::Xyz,
+            f => f,
+        }
+    }
+}
+
+/// `<out>.partial.<ext>`: where an interrupted run leaves its best points, next to `out`
+/// (`best.npy` → `best.partial.npy`). None for stdout.
+pub fn partial_path(out: &Path) -> Option<PathBuf> {
+    if out.as_os_str() == "-" {
+        return None;
+    }
+    let stem = out.file_stem()?.to_str()?;
+    let name = match out.extension().and_then(|e| e.to_str()) {
+        Some(ext) => format!("{stem}.partial.{ext}"),
+        None => format!("{stem}.partial"),
+    };
+    Some(out.with_file_name(name))
+}
+
+/// Checks, before any work, that `path` can take the points: a known format, not a
+/// directory, in a directory that exists. Returns the format it will be written in.
+pub fn check_output(path: &Path, format: Option<Format>) -> Result<Format, PointsError> {
+    let err = |message: String| PointsError {
+        path: path.to_path_buf(),
+        line: None,
+        message,
+    };
+    if path.as_os_str() == "-" {
+        return Ok(format.unwrap_or(Format::Csv));
+    }
+    if path.is_dir() {
+        return Err(err(
+            "is a directory; give a file name in it, such as DIR/points.csv".into(),
+        ));
+    }
+    let format = match format {
+        Some(f) => f,
+        None => Format::from_path(path).map_err(err)?,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            return Err(err(format!(
+                "directory {} does not exist; create it first",
+                dir.display()
+            )));
+        }
+    }
+    Ok(format)
+}
+
+/// The point count a file declares in its header, read without the data: `.npy` only (its
+/// shape), None otherwise or when the header does not parse. For guards that must refuse
+/// a size before reading a large file.
+pub fn peek_len(path: &Path) -> Option<usize> {
+    if Format::from_path(path).ok()? != Format::Npy {
+        return None;
+    }
+    let file = std::fs::File::open(path).ok()?;
+    let npy = npyz::NpyFile::new(std::io::BufReader::new(file)).ok()?;
+    match npy.shape() {
+        [n, 3] => usize::try_from(*n).ok(),
+        _ => None,
     }
 }
 
@@ -127,57 +230,134 @@ impl PointSet {
         None
     }
 
-    /// Reads a point file; the format comes from the extension.
+    /// Reads a point file; the format comes from the extension, the variant from the content.
     pub fn read(path: &Path) -> Result<(PointSet, ReadReport), PointsError> {
-        let err = |line: Option<usize>, message: String| PointsError {
+        PointSet::read_as(path, None)
+    }
+
+    /// Reads a point file in `format` (None: from the extension); `-` reads stdin, which
+    /// needs the format.
+    pub fn read_as(
+        path: &Path,
+        format: Option<Format>,
+    ) -> Result<(PointSet, ReadReport), PointsError> {
+        let err = |message: String| PointsError {
+            path: path.to_path_buf(),
+            line: None,
+            message,
+        };
+        let stdin = path.as_os_str() == "-";
+        let format = match (format, stdin) {
+            (Some(f), _) => f,
+            (None, true) => {
+                return Err(err(
+                    "reading stdin needs its format (csv, xyz, npy, json, …)".into(),
+                ))
+            }
+            (None, false) => Format::from_path(path).map_err(err)?,
+        };
+        if !stdin && path.is_dir() {
+            return Err(err("is a directory, not a point file".into()));
+        }
+        let mut bytes = Vec::new();
+        let read = if stdin {
+            std::io::stdin().lock().read_to_end(&mut bytes)
+        } else {
+            std::fs::File::open(path).and_then(|mut f| f.read_to_end(&mut bytes))
+        };
+        read.map_err(|e| err(format!("cannot read: {e}")))?;
+        PointSet::parse(&bytes, format).map_err(|(line, message)| PointsError {
             path: path.to_path_buf(),
             line,
             message,
-        };
-        let format = Format::from_path(path).map_err(|m| err(None, m))?;
-        let mut bytes = Vec::new();
-        std::fs::File::open(path)
-            .and_then(|mut f| f.read_to_end(&mut bytes))
-            .map_err(|e| err(None, format!("cannot read: {e}")))?;
+        })
+    }
+
+    /// Parses the bytes of a point file in `format` (its variant from the content). Errors
+    /// carry the 1-based line where there is one. Never panics, whatever the bytes.
+    pub fn parse(
+        bytes: &[u8],
+        format: Format,
+    ) -> Result<(PointSet, ReadReport), (Option<usize>, String)> {
         // Each row remembers the line it came from, so later checks can point at it.
-        let rows: Vec<(Option<usize>, [f64; 3])> = match format {
-            Format::Csv | Format::Xyz => parse_text(&bytes, format).map_err(|(l, m)| err(l, m))?,
-            Format::Npy => parse_npy(&bytes).map_err(|(l, m)| err(l, m))?,
-            Format::Json => parse_json(&bytes).map_err(|(l, m)| err(l, m))?,
+        let rows = match format.family() {
+            Format::Csv => parse_csv(bytes)?,
+            Format::Xyz => parse_xyz(bytes)?,
+            Format::Npy => parse_npy(bytes)?,
+            _ => parse_json(bytes)?,
         };
-        validate(rows).map_err(|(l, m)| err(l, m))
+        validate(rows)
     }
 
     /// Writes a point file atomically: a temporary file next to the target, then a rename,
     /// so a failed run never leaves a half-written output. `-` writes CSV to stdout.
     pub fn write(&self, path: &Path) -> Result<(), PointsError> {
-        if path.as_os_str() == "-" {
-            let stdout = std::io::stdout();
-            let mut w = BufWriter::new(stdout.lock());
-            return write_csv(self, &mut w)
-                .and_then(|_| w.flush())
-                .map_err(|e| PointsError {
-                    path: path.into(),
-                    line: None,
-                    message: format!("cannot write to stdout: {e}"),
-                });
-        }
-        let format = Format::from_path(path).map_err(|m| PointsError {
-            path: path.into(),
-            line: None,
-            message: m,
-        })?;
-        write_atomic(path, |w| match format {
+        self.write_as(path, None, &|| false)
+    }
+
+    /// As [`PointSet::write`], in `format` (None: the extension's), and abandoned (the
+    /// temporary file removed, the target untouched) as soon as `stop()` says so: the error
+    /// then has [`INTERRUPTED`] as its message.
+    pub fn write_as(
+        &self,
+        path: &Path,
+        format: Option<Format>,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<(), PointsError> {
+        let format = check_output(path, format)?;
+        let body = |w: &mut dyn Write| match format {
             Format::Csv => write_csv(self, w),
+            Format::ThetaPhi => write_theta_phi(self, w),
+            Format::LonLat => write_lon_lat(self, w),
             Format::Xyz => write_xyz(self, w),
+            Format::XyzMolecular => write_xyz_molecular(self, w),
             Format::Npy => write_npy(self, w),
             Format::Json => write_json(self, w),
-        })
-        .map_err(|e| PointsError {
+        };
+        let fail = |e: std::io::Error| PointsError {
             path: path.into(),
             line: None,
-            message: format!("cannot write: {e}"),
-        })
+            message: if e.kind() == std::io::ErrorKind::Interrupted {
+                INTERRUPTED.into()
+            } else if path.as_os_str() == "-" {
+                format!("cannot write to stdout: {e}")
+            } else {
+                format!("cannot write: {e}")
+            },
+        };
+        if path.as_os_str() == "-" {
+            let stdout = std::io::stdout();
+            let mut w = BufWriter::new(Stoppable {
+                inner: stdout.lock(),
+                stop,
+            });
+            return body(&mut w).and_then(|_| w.flush()).map_err(fail);
+        }
+        write_atomic_stoppable(path, stop, body).map_err(fail)
+    }
+}
+
+/// The message of a write abandoned on request.
+pub const INTERRUPTED: &str = "interrupted: nothing written";
+
+/// A writer that fails with `ErrorKind::Interrupted` once `stop()` is true.
+struct Stoppable<'s, W> {
+    inner: W,
+    stop: &'s dyn Fn() -> bool,
+}
+
+impl<W: Write> Write for Stoppable<'_, W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if (self.stop)() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::Interrupted,
+                INTERRUPTED,
+            ));
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
     }
 }
 
@@ -186,6 +366,21 @@ pub fn write_atomic(
     path: &Path,
     body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
+    write_atomic_stoppable(path, &|| false, body)
+}
+
+/// As [`write_atomic`], abandoned as soon as `stop()` is true (checked at every buffer
+/// flush): the temporary file is removed and the target left as it was.
+pub fn write_atomic_stoppable(
+    path: &Path,
+    stop: &dyn Fn() -> bool,
+    body: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    if path.is_dir() {
+        return Err(std::io::Error::other(
+            "is a directory; give a file name in it",
+        ));
+    }
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -194,10 +389,17 @@ pub fn write_atomic(
     let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
     let result = (|| {
         let file = std::fs::File::create(&tmp)?;
-        let mut w = BufWriter::new(file);
+        let mut w = BufWriter::new(Stoppable { inner: file, stop });
         body(&mut w)?;
         w.flush()?;
-        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        let file = w.into_inner().map_err(|e| e.into_error())?.inner;
+        if stop() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::Interrupted,
+                INTERRUPTED,
+            ));
+        }
+        file.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {
@@ -208,30 +410,161 @@ pub fn write_atomic(
 
 type RowResult = Result<Vec<(Option<usize>, [f64; 3])>, (Option<usize>, String)>;
 
-fn parse_text(bytes: &[u8], format: Format) -> RowResult {
-    let text = std::str::from_utf8(bytes).map_err(|_| (None, "file is not UTF-8 text".into()))?;
-    let mut rows = Vec::new();
-    let mut seen_content = false;
-    for (i, raw) in text.lines().enumerate() {
-        let lineno = i + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
+fn utf8(bytes: &[u8]) -> Result<&str, (Option<usize>, String)> {
+    std::str::from_utf8(bytes).map_err(|e| {
+        let line = bytes[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
+        (Some(line), "not UTF-8 text".into())
+    })
+}
+
+/// Lines that carry content: (1-based line number, trimmed text), blanks and `#` comments
+/// skipped.
+fn content_lines(text: &str) -> impl Iterator<Item = (usize, &str)> {
+    text.lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'))
+}
+
+/// Parses `fields` as numbers; `first` is the column number of the first one.
+fn numbers<const K: usize>(
+    fields: &[&str],
+    lineno: usize,
+    first: usize,
+) -> Result<[f64; K], (Option<usize>, String)> {
+    let mut v = [0.0; K];
+    for (k, f) in fields.iter().enumerate() {
+        v[k] = f.parse::<f64>().map_err(|_| {
+            (
+                Some(lineno),
+                format!("column {} is not a number: `{f}`", k + first),
+            )
+        })?;
+    }
+    Ok(v)
+}
+
+/// CSV; the header names the coordinates: `x,y,z`, `theta,phi` (radians) or `lon,lat`
+/// (degrees).
+fn parse_csv(bytes: &[u8]) -> RowResult {
+    let text = utf8(bytes)?;
+    let mut lines = content_lines(text);
+    let Some((hline, header)) = lines.next() else {
+        return Ok(Vec::new());
+    };
+    let names: Vec<String> = header
+        .split(',')
+        .map(|f| f.trim().to_ascii_lowercase())
+        .collect();
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let kind = match names.as_slice() {
+        ["x", "y", "z"] => Format::Csv,
+        ["theta", "phi"] => Format::ThetaPhi,
+        ["lon", "lat"] => Format::LonLat,
+        _ if header.split(',').all(|f| f.trim().parse::<f64>().is_ok()) => {
+            return Err((
+                Some(hline),
+                "the first line must be a header: `x,y,z`, `theta,phi` (radians) or \
+                 `lon,lat` (degrees)"
+                    .into(),
+            ))
         }
-        let fields: Vec<&str> = if format == Format::Csv {
-            line.split(',').map(str::trim).collect()
-        } else {
-            line.split_whitespace().collect()
+        _ => {
+            return Err((
+                Some(hline),
+                format!(
+                    "header must be `x,y,z`, `theta,phi` (radians) or `lon,lat` (degrees), \
+                     found `{header}`"
+                ),
+            ))
+        }
+    };
+    let mut rows = Vec::new();
+    for (lineno, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let want = if kind == Format::Csv { 3 } else { 2 };
+        if fields.len() != want {
+            return Err((
+                Some(lineno),
+                format!(
+                    "expected {want} columns ({}), found {}: `{line}`",
+                    names.join(", "),
+                    fields.len()
+                ),
+            ));
+        }
+        let v = match kind {
+            Format::Csv => numbers::<3>(&fields, lineno, 1)?,
+            Format::ThetaPhi => {
+                let [t, p] = numbers::<2>(&fields, lineno, 1)?;
+                from_theta_phi(t, p).map_err(|m| (Some(lineno), m))?
+            }
+            _ => {
+                let [lon, lat] = numbers::<2>(&fields, lineno, 1)?;
+                from_lon_lat(lon, lat).map_err(|m| (Some(lineno), m))?
+            }
         };
-        // A first non-numeric line is a header (CSV `x,y,z`, or column names in .xyz).
-        let first = !seen_content;
-        seen_content = true;
-        if first && fields.iter().all(|f| f.parse::<f64>().is_err()) {
+        rows.push((Some(lineno), v));
+    }
+    Ok(rows)
+}
+
+/// healpy's ang2vec: θ the colatitude in [0, π], φ the longitude (radians).
+fn from_theta_phi(theta: f64, phi: f64) -> Result<[f64; 3], String> {
+    if !(0.0..=std::f64::consts::PI).contains(&theta) || !phi.is_finite() {
+        return Err(format!(
+            "theta = {theta}, phi = {phi}: theta is the colatitude in radians, in [0, π] \
+             (degrees? use a lon,lat header)"
+        ));
+    }
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    Ok([st * cp, st * sp, ct])
+}
+
+fn from_lon_lat(lon: f64, lat: f64) -> Result<[f64; 3], String> {
+    if !(-90.0..=90.0).contains(&lat) || !lon.is_finite() {
+        return Err(format!(
+            "lon = {lon}, lat = {lat}: lat is in degrees, in [−90, 90]"
+        ));
+    }
+    from_theta_phi((90.0 - lat).to_radians(), lon.to_radians())
+}
+
+/// θ ∈ [0, π] and φ ∈ [0, 2π) of a unit vector (healpy's vec2ang).
+fn to_theta_phi(p: DVec3) -> (f64, f64) {
+    let theta = p.z.clamp(-1.0, 1.0).acos();
+    let mut phi = p.y.atan2(p.x);
+    if phi < 0.0 {
+        phi += 2.0 * std::f64::consts::PI;
+    }
+    (theta, phi)
+}
+
+/// Whitespace `x y z` lines (an optional `x y z` header line), or molecular XYZ, told by a
+/// first line holding one integer (the count).
+fn parse_xyz(bytes: &[u8]) -> RowResult {
+    let text = utf8(bytes)?;
+    let first = text.lines().next().unwrap_or("").trim();
+    if !first.is_empty() && first.split_whitespace().count() == 1 && first.parse::<u64>().is_ok() {
+        return parse_xyz_molecular(text);
+    }
+    let mut rows = Vec::new();
+    for (k, (lineno, line)) in content_lines(text).enumerate() {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        if k == 0 && fields.iter().all(|f| f.parse::<f64>().is_err()) {
             let lower: Vec<String> = fields.iter().map(|f| f.to_ascii_lowercase()).collect();
             if lower != ["x", "y", "z"] {
                 return Err((
                     Some(lineno),
-                    format!("header must be `x,y,z`, found `{line}`"),
+                    format!(
+                        "expected `x y z` lines (or molecular XYZ: a count line, a comment \
+                         line, `symbol x y z` lines), found `{line}`"
+                    ),
                 ));
             }
             continue;
@@ -245,16 +578,62 @@ fn parse_text(bytes: &[u8], format: Format) -> RowResult {
                 ),
             ));
         }
-        let mut v = [0.0; 3];
-        for (k, f) in fields.iter().enumerate() {
-            v[k] = f.parse::<f64>().map_err(|_| {
-                (
-                    Some(lineno),
-                    format!("column {} is not a number: `{f}`", k + 1),
-                )
-            })?;
+        rows.push((Some(lineno), numbers::<3>(&fields, lineno, 1)?));
+    }
+    Ok(rows)
+}
+
+/// Molecular XYZ, one frame: line 1 the count N, line 2 a comment, then N lines
+/// `symbol x y z` (further columns, as extended XYZ has, are ignored).
+fn parse_xyz_molecular(text: &str) -> RowResult {
+    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim()));
+    let (_, count) = lines.next().unwrap_or((1, ""));
+    let n: u64 = count.parse().map_err(|_| {
+        (
+            Some(1),
+            format!("expected the point count, found `{count}`"),
+        )
+    })?;
+    if lines.next().is_none() {
+        return Err((
+            Some(2),
+            "molecular XYZ needs a comment line after the count".into(),
+        ));
+    }
+    let mut rows = Vec::new();
+    for (lineno, line) in lines.by_ref() {
+        if rows.len() as u64 == n {
+            if line.is_empty() {
+                continue;
+            }
+            return Err((
+                Some(lineno),
+                format!(
+                    "the count line says {n} points, but more lines follow (several frames \
+                     are not supported): `{line}`"
+                ),
+            ));
         }
-        rows.push((Some(lineno), v));
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        if fields.len() < 4 || fields[0].parse::<f64>().is_ok() {
+            return Err((
+                Some(lineno),
+                format!("expected `symbol x y z`, found `{line}`"),
+            ));
+        }
+        rows.push((Some(lineno), numbers::<3>(&fields[1..4], lineno, 2)?));
+    }
+    if (rows.len() as u64) < n {
+        return Err((
+            None,
+            format!(
+                "the count line says {n} points, but the file has {}",
+                rows.len()
+            ),
+        ));
     }
     Ok(rows)
 }
@@ -273,6 +652,18 @@ fn parse_npy(bytes: &[u8]) -> RowResult {
         return Err((
             None,
             "Fortran-ordered arrays are not supported; save with np.ascontiguousarray".into(),
+        ));
+    }
+    // The header's shape is not to be trusted: no more values than the bytes can hold.
+    let values_declared = shape[0].saturating_mul(3);
+    if values_declared.saturating_mul(4) > bytes.len() as u64 {
+        return Err((
+            None,
+            format!(
+                "the header declares {} points, more than the file's {} bytes hold",
+                shape[0],
+                bytes.len()
+            ),
         ));
     }
     let dtype = npy.dtype();
@@ -381,6 +772,33 @@ fn write_csv(set: &PointSet, w: &mut dyn Write) -> std::io::Result<()> {
     for p in &set.points {
         // 17 significant digits make the decimal round trip exact.
         writeln!(w, "{:.16e},{:.16e},{:.16e}", p.x, p.y, p.z)?;
+    }
+    Ok(())
+}
+
+fn write_theta_phi(set: &PointSet, w: &mut dyn Write) -> std::io::Result<()> {
+    writeln!(w, "theta,phi")?;
+    for &p in &set.points {
+        let (t, f) = to_theta_phi(p);
+        writeln!(w, "{t:.16e},{f:.16e}")?;
+    }
+    Ok(())
+}
+
+fn write_lon_lat(set: &PointSet, w: &mut dyn Write) -> std::io::Result<()> {
+    writeln!(w, "lon,lat")?;
+    for &p in &set.points {
+        let (t, f) = to_theta_phi(p);
+        writeln!(w, "{:.16e},{:.16e}", f.to_degrees(), 90.0 - t.to_degrees())?;
+    }
+    Ok(())
+}
+
+fn write_xyz_molecular(set: &PointSet, w: &mut dyn Write) -> std::io::Result<()> {
+    writeln!(w, "{}", set.len())?;
+    writeln!(w, "unisphere: {} points on the unit sphere", set.len())?;
+    for p in &set.points {
+        writeln!(w, "X {:.16e} {:.16e} {:.16e}", p.x, p.y, p.z)?;
     }
     Ok(())
 }

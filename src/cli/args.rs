@@ -1,11 +1,13 @@
 //! Flags that several subcommands share, declared once, and the translation of library
 //! errors into the flags a user typed.
 
+use super::interrupt::Interrupted;
 use clap::Args;
 use std::path::Path;
 use std::time::Duration;
-use unisphere::backend::{self, gpu::GpuOptions, Backend, BackendKind};
+use unisphere::backend::{self, gpu, gpu::GpuOptions, Backend, BackendKind};
 use unisphere::error::{Error, GpuError, PotentialError, Setting};
+use unisphere::points::Format;
 use unisphere::potential::{Kind, Potential};
 use unisphere::PointSet;
 
@@ -57,6 +59,51 @@ impl BackendArgs {
     pub fn build(&self, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
         self.adapter.build(self.backend, pot)
     }
+
+    /// The backend for N points: a GPU is opened and its buffer limit checked against N
+    /// first, before any host work on the points.
+    pub fn build_for(&self, pot: Potential, n: usize) -> anyhow::Result<Box<dyn Backend>> {
+        let opts = gpu_options(self.adapter.adapter.as_deref());
+        let on_gpu = |a: &wgpu::Adapter| -> anyhow::Result<Box<dyn Backend>> {
+            let g = gpu::GpuBackend::on(pot, a, &opts).map_err(explain)?;
+            g.check_fits(n).map_err(|e| explain(e.into()))?;
+            Ok(Box::new(g))
+        };
+        match self.backend {
+            BackendKind::Gpu => on_gpu(&gpu::pick_adapter(&opts, false).explained()?),
+            BackendKind::Auto if opts.adapter.is_some() => {
+                on_gpu(&gpu::pick_adapter(&opts, false).explained()?)
+            }
+            // The same choice as the library's auto: a hardware GPU if there is one.
+            BackendKind::Auto => match gpu::pick_adapter(&opts, true) {
+                Ok(a) => on_gpu(&a),
+                Err(_) => self.build(pot),
+            },
+            _ => self.build(pot),
+        }
+    }
+}
+
+/// --max-memory.
+#[derive(Args, Debug, Clone)]
+pub struct LimitArgs {
+    /// Refuse jobs estimated to need more memory than this (8G, 512M, 1e9 bytes)
+    /// [default: the memory available now, from /proc/meminfo].
+    #[arg(long, value_name = "SIZE", value_parser = unisphere::limits::parse_bytes, global = true)]
+    pub max_memory: Option<u64>,
+}
+
+impl LimitArgs {
+    pub fn limit(&self) -> u64 {
+        self.max_memory
+            .or_else(unisphere::limits::available_memory)
+            .unwrap_or(u64::MAX)
+    }
+
+    /// Refuses `what` for `n` points at `bytes_per_point`, in the command line's words.
+    pub fn check(&self, what: &str, n: u64, bytes_per_point: u64) -> anyhow::Result<()> {
+        unisphere::limits::check_points(what, n, bytes_per_point, self.limit()).explained()
+    }
 }
 
 /// --adapter.
@@ -101,9 +148,10 @@ fn env_parse<T: std::str::FromStr>(name: &str) -> Option<T> {
     std::env::var(name).ok().and_then(|s| s.parse().ok())
 }
 
-/// Reads a point file and says (once) how many points were moved onto the sphere.
-pub fn read_points(path: &Path) -> anyhow::Result<PointSet> {
-    let (set, report) = PointSet::read(path)?;
+/// Reads a point file (`-`: stdin, in `format`) and says (once) how many points were moved
+/// onto the sphere.
+pub fn read_points(path: &Path, format: Option<Format>) -> anyhow::Result<PointSet> {
+    let (set, report) = PointSet::read_as(path, format)?;
     if report.normalized > 0 {
         eprintln!(
             "warning: {}: normalized {} points that were off the unit sphere by more than {:e}",
@@ -145,7 +193,16 @@ pub fn explain(e: Error) -> anyhow::Error {
         Error::Gpu(GpuError::Workgroup(wg)) => {
             format!("UNISPHERE_GPU_WG = {wg} must be in 1..=256 and within the device's workgroup limit")
         }
-        Error::Gpu(g) => g.to_string().replace("the cpu backend", "--backend cpu"),
+        Error::Gpu(g) => g
+            .to_string()
+            .replace("the cpu backend", "--backend cpu-f64-simd or cpu"),
+        Error::TooLarge { .. } => {
+            format!("{e}; --max-memory SIZE sets the limit (by default the memory available now)")
+        }
+        Error::Interrupted => return Interrupted.into(),
+        Error::Points(p) if p.message == unisphere::points::INTERRUPTED => {
+            return Interrupted.into()
+        }
         _ => return e.into(),
     };
     anyhow::anyhow!(msg)

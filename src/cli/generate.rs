@@ -1,7 +1,10 @@
-use super::args::Explain;
+use super::args::{Explain, LimitArgs};
+use super::interrupt::{self, Interrupted};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
+use unisphere::limits::GENERATE_BYTES_PER_POINT;
+use unisphere::points::{self, Format};
 use unisphere::report::Table;
 use unisphere::{generate, PointSet};
 
@@ -16,6 +19,8 @@ pub struct GenerateArgs {
     /// Print the list as JSON.
     #[arg(long, requires = "list")]
     pub json: bool,
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 /// Output options shared by every generator.
@@ -25,6 +30,11 @@ pub struct Output {
     /// .json, chosen by extension; `-` writes CSV to stdout. Without it, only a summary prints.
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// The format to write, overriding the extension: theta-phi (healpy's colatitude and
+    /// longitude, radians) and lon-lat (degrees) write CSV, xyz-molecular writes a count
+    /// line, a comment and `X x y z` lines.
+    #[arg(long, value_enum)]
+    pub output_format: Option<Format>,
 }
 
 /// The point-set families.
@@ -75,6 +85,7 @@ pub enum Generator {
     /// Generalized spiral points (Rakhmanov–Saff–Zhou): any N. Our stand-in for Mathematica's
     /// SpherePoints (MSP), whose algorithm is not published.
     Spiral {
+        /// How many points (any N ≥ 1).
         #[arg(long)]
         count: usize,
         #[command(flatten)]
@@ -82,6 +93,7 @@ pub enum Generator {
     },
     /// Fibonacci (golden-angle) points: any N.
     Fibonacci {
+        /// How many points (any N ≥ 1).
         #[arg(long)]
         count: usize,
         #[command(flatten)]
@@ -89,8 +101,10 @@ pub enum Generator {
     },
     /// Points uniformly at random on the sphere (seeded, reproducible).
     Random {
+        /// How many points (any N ≥ 1).
         #[arg(long)]
         count: usize,
+        /// Seed of the random number generator (ChaCha8): the same seed, the same points.
         #[arg(long, default_value_t = 0)]
         seed: u64,
         #[command(flatten)]
@@ -99,6 +113,66 @@ pub enum Generator {
 }
 
 impl Generator {
+    pub fn output(&self) -> &Output {
+        match self {
+            Generator::Lp { out, .. }
+            | Generator::Pcs { out, .. }
+            | Generator::Healpix { out, .. }
+            | Generator::Ieap { out, .. }
+            | Generator::Spiral { out, .. }
+            | Generator::Fibonacci { out, .. }
+            | Generator::Random { out, .. } => out,
+        }
+    }
+
+    /// How many points it will make, from the closed forms, and a refusal when they do not
+    /// fit the memory limit: before anything is allocated.
+    pub fn count(&self, limits: &LimitArgs) -> anyhow::Result<usize> {
+        let n: u64 = match self {
+            Generator::Lp { m, n, count, .. } => match (count, m) {
+                (Some(k), _) => {
+                    let (m, n) = generate::lp_nearest(*k);
+                    generate::lp_count(m, n) as u64
+                }
+                (None, None) => 0,
+                (None, Some(m)) => {
+                    let (m, n) = (*m as u64, *n as u64);
+                    // Saturating: m up to u32::MAX must not overflow before it is refused.
+                    m.saturating_mul(m)
+                        .saturating_add(m.saturating_mul(n))
+                        .saturating_add(n.saturating_mul(n))
+                        .saturating_mul(10)
+                        .saturating_add(2)
+                }
+            },
+            // n − 1 rings of up to √3·n points: (2√3/π) n² + O(n).
+            Generator::Pcs { n, .. } => (1.103 * (*n as f64).powi(2) + 2.0 * *n as f64) as u64,
+            Generator::Healpix { nside, .. } => 12 * (*nside as u64).pow(2),
+            Generator::Ieap { res, .. } => {
+                let r = *res as u64;
+                40 * r * r.saturating_sub(1) + 12
+            }
+            Generator::Spiral { count, .. }
+            | Generator::Fibonacci { count, .. }
+            | Generator::Random { count, .. } => *count as u64,
+        };
+        limits.check(&self.name(), n, GENERATE_BYTES_PER_POINT)?;
+        Ok(n as usize)
+    }
+
+    fn name(&self) -> String {
+        match self {
+            Generator::Lp { m: Some(m), n, .. } => format!("LP({m},{n})"),
+            Generator::Lp { .. } => "LP".into(),
+            Generator::Pcs { n, .. } => format!("PCS(n={n})"),
+            Generator::Healpix { nside, .. } => format!("HEALPix(nside={nside})"),
+            Generator::Ieap { res, .. } => format!("IEAP(n={res})"),
+            Generator::Spiral { .. } => "spiral".into(),
+            Generator::Fibonacci { .. } => "fibonacci".into(),
+            Generator::Random { .. } => "random".into(),
+        }
+    }
+
     /// Builds the point set and describes what was made.
     pub fn build(&self) -> anyhow::Result<(PointSet, String, Output)> {
         Ok(match self {
@@ -179,15 +253,32 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<()> {
     let generator = args
         .generator
         .context("name a method (lp, pcs, healpix, ieap, spiral, fibonacci, random) or use --list N; see `unisphere generate --help`")?;
-    let (set, what, out) = generator.build()?;
+    let out = generator.output().clone();
+    let format = match &out.output {
+        Some(path) => Some(points::check_output(path, out.output_format)?),
+        None => None,
+    };
+    generator.count(&args.limits)?;
+    interrupt::install();
+    let (set, what, _) = generator.build()?;
     match &out.output {
         Some(path) => {
-            set.write(path)?;
+            // A large file takes a while: Ctrl-C abandons it and removes the temporary file.
+            if let Err(e) = set.write_as(path, format, &interrupt::requested) {
+                if e.message == points::INTERRUPTED {
+                    eprintln!("interrupted: nothing written to {}", path.display());
+                    return Err(Interrupted.into());
+                }
+                return Err(e.into());
+            }
             if path.as_os_str() != "-" {
                 eprintln!("{what}: wrote {} points to {}", set.len(), path.display());
             }
         }
         None => println!("{what}: {} points (add -o FILE to save them)", set.len()),
+    }
+    if interrupt::requested() {
+        return Err(Interrupted.into());
     }
     Ok(())
 }

@@ -1,22 +1,29 @@
 //! `measure`: every uniformity measure of the paper, as a table or JSON.
 
-use super::args::{read_points, Explain, PotentialArgs};
+use super::args::{read_points, Explain, LimitArgs, PotentialArgs};
+use super::interrupt::{self, Interrupted};
 use clap::Args;
 use std::path::PathBuf;
-use unisphere::measure::{self, distances, Options};
+use std::time::{Duration, Instant};
+use unisphere::limits::{MEASURE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
+use unisphere::measure::{self, distances, Options, Progress, Stage};
 use unisphere::optimize::{hessian, HESSIAN_EIGENVALUES};
-use unisphere::points::write_atomic;
+use unisphere::points::{self, write_atomic_stoppable, Format};
 use unisphere::report::{self, key_values};
 
 #[derive(Args, Debug)]
 pub struct MeasureArgs {
-    /// Points to measure (.csv, .xyz, .npy, .json).
+    /// Points to measure (.csv, .xyz, .npy, .json; `-` reads stdin, with --format).
     #[arg(short, long, value_name = "FILE")]
     pub input: PathBuf,
+    /// The format of the input, overriding its extension (needed for stdin).
+    #[arg(long, value_enum)]
+    pub format: Option<Format>,
     /// Print one JSON object (stable keys) instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// ν of the separation ratio R (sums over ν distances on each side of r_{n*}).
+    /// ν ≥ 1 of the separation ratio R (sums over ν distances on each side of r_{n*});
+    /// R is null when ν ≥ n* = 6(N−2).
     #[arg(long, default_value_t = 100)]
     pub nu: usize,
     /// Write the all-pairs histograms of r, u = x_i·x_j and θ as CSV (with the
@@ -36,8 +43,8 @@ pub struct MeasureArgs {
     /// Seed of the cap centres.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Also the Riesz s-energy Σ r^−s.
-    #[arg(long, value_name = "S")]
+    /// Also the Riesz s-energy Σ r^−s (s > 0).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     pub riesz: Option<f64>,
     /// Also the energy of this potential (-p with --alpha, --r0).
     #[command(flatten)]
@@ -53,18 +60,68 @@ pub struct MeasureArgs {
     /// Skip the all-pairs energies.
     #[arg(long)]
     pub no_energies: bool,
+    /// No progress bar.
+    #[arg(long, short = 'q')]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub limits: LimitArgs,
+}
+
+/// The progress of a long measurement on stderr (after a second), and Ctrl-C.
+struct Bar {
+    enabled: bool,
+    start: Instant,
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress for Bar {
+    fn on_progress(&mut self, stage: Stage, done: u64, total: u64) {
+        if self.enabled && self.bar.is_none() && self.start.elapsed() > Duration::from_secs(1) {
+            let bar = indicatif::ProgressBar::with_draw_target(
+                Some(total),
+                indicatif::ProgressDrawTarget::stderr(),
+            );
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} {msg} [{bar:30}] {percent}%",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            );
+            self.bar = Some(bar);
+        }
+        if let Some(bar) = &self.bar {
+            bar.set_length(total);
+            bar.set_position(done);
+            bar.set_message(stage.to_string());
+        }
+    }
+    fn stop_requested(&self) -> bool {
+        interrupt::requested()
+    }
+}
+
+impl Drop for Bar {
+    fn drop(&mut self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
-    let set = read_points(&a.input)?;
+    if let Some(n) = points::peek_len(&a.input) {
+        a.limits.check(
+            "measuring",
+            n as u64,
+            MEASURE_BYTES_PER_POINT + READ_BYTES_PER_POINT,
+        )?;
+    }
+    let set = read_points(&a.input, a.format)?;
+    a.limits
+        .check("measuring", set.len() as u64, MEASURE_BYTES_PER_POINT)?;
     let potential = a.potential.build_if_given(set.len())?;
     anyhow::ensure!(a.bins >= 1, "--bins must be ≥ 1");
-    if let Some(s) = a.riesz {
-        anyhow::ensure!(
-            s.is_finite() && s > 0.0,
-            "--riesz must be a finite number > 0, got {s}"
-        );
-    }
     let energies = if a.energies {
         Some(true)
     } else if a.no_energies {
@@ -81,11 +138,28 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         riesz: a.riesz,
         potential,
     };
-    let report = measure::measure(&set, &opts).explained()?;
+    measure::check_options(&opts).explained()?;
+    interrupt::install();
+    let mut bar = Bar {
+        enabled: !a.quiet,
+        start: Instant::now(),
+        bar: None,
+    };
+    let report = measure::measure_observed(&set, &opts, &mut bar);
+    if matches!(report, Err(unisphere::Error::Interrupted)) {
+        eprintln!("interrupted: nothing measured");
+    }
+    let report = report.explained()?;
+    drop(bar);
     if let Some(path) = &a.hist {
         let h = distances::histograms(&set.points, a.bins);
-        write_atomic(path, |w| h.write_csv(w))
-            .map_err(|e| anyhow::anyhow!("{}: cannot write: {e}", path.display()))?;
+        write_atomic_stoppable(path, &interrupt::requested, |w| h.write_csv(w)).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::Interrupted {
+                Interrupted.into()
+            } else {
+                anyhow::anyhow!("{}: cannot write: {e}", path.display())
+            }
+        })?;
     }
     let hessian = match (a.hessian, potential) {
         (true, Some(pot)) => Some(
@@ -152,6 +226,21 @@ fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> 
         "  defects (k ≠ 6)",
         format!("{}   Σ(6−k)V_k = {}", v.defect_count, v.euler_sum),
     ));
+    if v.degenerate_vertex_count > 0 {
+        let by: Vec<String> = v
+            .degenerate_vertices
+            .iter()
+            .map(|(d, c)| format!("{c} of degree {d}"))
+            .collect();
+        rows.push((
+            "  degenerate vertices",
+            format!(
+                "{} (co-circular points: {}; their zero-length edges are not neighbours)",
+                v.degenerate_vertex_count,
+                by.join(", ")
+            ),
+        ));
+    }
     let types: Vec<String> = v
         .first_peak_types
         .iter()

@@ -1,10 +1,12 @@
 //! Subcommands. Exit codes: 0 success, 1 an error in the input or the run (the message says
-//! what, where and how to fix it), 2 a usage error caught by the argument parser.
+//! what, where and how to fix it), 2 a usage error caught by the argument parser, 130
+//! interrupted by Ctrl-C or SIGTERM (after saving what could be saved; see `interrupt`).
 
 mod args;
 mod bench;
 mod devices;
 mod generate;
+pub mod interrupt;
 mod measure;
 mod optimize;
 mod progress;

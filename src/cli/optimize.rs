@@ -1,12 +1,24 @@
 //! `optimize` (points from a file) and `run` (generate, then optimize).
+//!
+//! Ctrl-C (SIGINT) or SIGTERM stops a run at the next step boundary. The best points so far
+//! go to `<out>.partial.<ext>` next to `-o <out>` (`best.npy` → `best.partial.npy`), never to
+//! `<out>` itself: a file at `<out>` is always a finished run. The command says how to
+//! resume (`optimize -i <out>.partial.<ext> -o <out>`: the points are the whole state; the
+//! L-BFGS memory starts afresh) and exits with 130. `--checkpoint-every SECONDS` writes the
+//! same file periodically during the run. A run that finishes writes `<out>` and removes
+//! the partial file.
 
-use super::args::{read_points, BackendArgs, Explain, PotentialArgs};
+use super::args::{read_points, BackendArgs, Explain, LimitArgs, PotentialArgs};
 use super::generate::Generator;
+use super::interrupt::{self, Interrupted};
 use super::progress::Bar;
 use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use unisphere::optimize::{self, Method, Options, StopReason};
+use std::time::{Duration, Instant};
+use unisphere::limits::{OPTIMIZE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
+use unisphere::optimize::{self, Method, Observer, Options, StopReason, TraceRow};
+use unisphere::points::{self, Format};
 use unisphere::report::{self, RunSummary};
 use unisphere::PointSet;
 
@@ -54,6 +66,12 @@ pub struct OptimizeOptions {
     /// No progress bar.
     #[arg(long, short = 'q', global = true)]
     pub quiet: bool,
+    /// Every SECONDS, write the points so far to `<out>.partial.<ext>` next to -o (the
+    /// file an interrupted run leaves; resume with `optimize -i` on it).
+    #[arg(long, value_name = "SECONDS", global = true)]
+    pub checkpoint_every: Option<f64>,
+    #[command(flatten)]
+    pub limits: LimitArgs,
 }
 
 /// Saddles `--escape` steps away from before it reports what it has.
@@ -61,12 +79,19 @@ const MAX_ESCAPES: usize = 10;
 
 #[derive(Args, Debug)]
 pub struct OptimizeArgs {
-    /// Starting points (.csv, .xyz, .npy, .json).
+    /// Starting points (.csv, .xyz, .npy, .json; `-` reads stdin, with --format).
     #[arg(short, long, value_name = "FILE")]
     pub input: PathBuf,
+    /// The format of the input, overriding its extension (needed for stdin).
+    #[arg(long, value_enum)]
+    pub format: Option<Format>,
     /// Where to write the optimized points (same formats; `-` for CSV on stdout).
     #[arg(short, long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// The format of the output, overriding its extension: theta-phi and lon-lat write
+    /// spherical coordinates as CSV, xyz-molecular a molecular XYZ file.
+    #[arg(long, value_enum)]
+    pub output_format: Option<Format>,
     #[command(flatten)]
     pub opts: OptimizeOptions,
 }
@@ -80,26 +105,137 @@ pub struct RunArgs {
 }
 
 pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
-    let start = read_points(&a.input)?;
+    let out = Target::new(a.output.as_deref(), a.output_format, &a.opts)?;
+    // A size the file declares is checked (memory, GPU buffers) before the file is read.
+    let backend = match points::peek_len(&a.input) {
+        Some(n) => {
+            check_size(n, &a.opts)?;
+            Some(build_backend(n, &a.opts)?)
+        }
+        None => None,
+    };
+    let start = read_points(&a.input, a.format)?;
     let what = a.input.display().to_string();
-    optimize_and_report(&start, &what, &a.opts, a.output.as_deref())
+    optimize_and_report(&start, &what, &a.opts, &out, backend)
 }
 
 pub fn run_generated(a: RunArgs) -> anyhow::Result<()> {
-    let (start, what, out) = a.generator.build()?;
-    optimize_and_report(&start, &what, &a.opts, out.output.as_deref()).context("optimizing")
+    let out = Target::new(
+        a.generator.output().output.as_deref(),
+        a.generator.output().output_format,
+        &a.opts,
+    )?;
+    let n = a.generator.count(&a.opts.limits)?;
+    check_size(n, &a.opts)?;
+    let backend = build_backend(n, &a.opts)?;
+    let (start, what, _) = a.generator.build()?;
+    optimize_and_report(&start, &what, &a.opts, &out, Some(backend)).context("optimizing")
+}
+
+/// Memory for N points, before anything is allocated.
+fn check_size(n: usize, o: &OptimizeOptions) -> anyhow::Result<()> {
+    o.limits.check(
+        "optimizing",
+        n as u64,
+        OPTIMIZE_BYTES_PER_POINT + READ_BYTES_PER_POINT,
+    )
+}
+
+/// The potential and backend for N points (a GPU's size limit checked here, first).
+fn build_backend(
+    n: usize,
+    o: &OptimizeOptions,
+) -> anyhow::Result<Box<dyn unisphere::backend::Backend>> {
+    let pot = o.potential.build(n)?;
+    o.backend.build_for(pot, n)
+}
+
+/// Where the points go: -o, its format, and the partial file beside it.
+struct Target {
+    path: Option<PathBuf>,
+    format: Format,
+    partial: Option<PathBuf>,
+}
+
+impl Target {
+    /// Checks -o before any work: a directory or an unknown extension fails now, not after
+    /// an hour of optimization.
+    fn new(
+        path: Option<&Path>,
+        format: Option<Format>,
+        o: &OptimizeOptions,
+    ) -> anyhow::Result<Target> {
+        let format = match path {
+            Some(p) => points::check_output(p, format)?,
+            None => format.unwrap_or(Format::Csv),
+        };
+        if let Some(s) = o.checkpoint_every {
+            anyhow::ensure!(
+                s.is_finite() && s > 0.0,
+                "--checkpoint-every must be a number of seconds > 0, got {s}"
+            );
+            anyhow::ensure!(
+                path.is_some_and(|p| p.as_os_str() != "-"),
+                "--checkpoint-every needs -o FILE: checkpoints go to FILE's .partial twin"
+            );
+        }
+        Ok(Target {
+            path: path.map(Path::to_path_buf),
+            format,
+            partial: path.and_then(points::partial_path),
+        })
+    }
+}
+
+/// The progress bar, and the checkpoints of --checkpoint-every.
+struct Checkpoints<'a> {
+    bar: Bar,
+    every: Option<Duration>,
+    last: Instant,
+    target: &'a Target,
+    written: usize,
+    failed: bool,
+}
+
+impl Observer for Checkpoints<'_> {
+    fn on_step(&mut self, row: &TraceRow) {
+        self.bar.on_step(row);
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.every.is_some_and(|d| self.last.elapsed() >= d) && !self.failed
+    }
+    fn on_checkpoint(&mut self, x: &[f64], _row: &TraceRow) {
+        self.last = Instant::now();
+        let Some(path) = &self.target.partial else {
+            return;
+        };
+        // Not abandoned on Ctrl-C: the run stops at its next step and writes this file again.
+        match PointSet::from_flat(x).write_as(path, Some(self.target.format), &|| false) {
+            Ok(()) => self.written += 1,
+            Err(e) => {
+                eprintln!("warning: checkpoint failed, no more will be tried: {e}");
+                self.failed = true;
+            }
+        }
+    }
 }
 
 /// Optimizes, writes the points (if asked) and prints the summary, unless the points went
-/// to stdout.
+/// to stdout. On an interrupt the best points so far go to the partial file.
 fn optimize_and_report(
     start: &PointSet,
     what: &str,
     o: &OptimizeOptions,
-    output: Option<&Path>,
+    target: &Target,
+    backend: Option<Box<dyn unisphere::backend::Backend>>,
 ) -> anyhow::Result<()> {
-    let pot = o.potential.build(start.len())?;
-    let mut b = o.backend.build(pot)?;
+    interrupt::install();
+    check_size(start.len(), o)?;
+    let mut b = match backend {
+        Some(b) => b,
+        None => build_backend(start.len(), o)?,
+    };
+    let pot = b.potential();
     let opts = Options {
         method: o.method,
         max_steps: o.max_steps,
@@ -110,9 +246,16 @@ fn optimize_and_report(
         hessian: o.hessian || o.escape,
         escapes: if o.escape { MAX_ESCAPES } else { 0 },
     };
-    let mut bar = Bar::new(!o.quiet, o.max_steps);
-    let out = optimize::optimize_observed(start, b.as_mut(), &opts, &mut bar).explained()?;
-    drop(bar);
+    let mut observer = interrupt::Stop::with(Checkpoints {
+        bar: Bar::new(!o.quiet, o.max_steps),
+        every: o.checkpoint_every.map(Duration::from_secs_f64),
+        last: Instant::now(),
+        target,
+        written: 0,
+        failed: false,
+    });
+    let out = optimize::optimize_observed(start, b.as_mut(), &opts, &mut observer).explained()?;
+    drop(observer);
     let summary = RunSummary::new(
         what,
         start,
@@ -125,15 +268,58 @@ fn optimize_and_report(
     if let Some(path) = &o.trace {
         optimize::write_trace(path, &out.trace).explained()?;
     }
-    if let Some(path) = output {
-        out.points.write(path)?;
+    let interrupted = out.reason == StopReason::Interrupted;
+    let to_stdout = target.path.as_deref() == Some(Path::new("-"));
+    match (&target.path, &target.partial, interrupted) {
+        (Some(path), _, false) => {
+            // The finished run is written whole even when Ctrl-C comes now: the write is
+            // short, and no temporary file is left either way.
+            out.points
+                .write_as(path, Some(target.format), &|| false)
+                .map_err(anyhow::Error::new)?;
+            if !to_stdout {
+                eprintln!("wrote {} points to {}", out.points.len(), path.display());
+            }
+            if let Some(partial) = &target.partial {
+                if partial.exists() {
+                    let _ = std::fs::remove_file(partial);
+                }
+            }
+        }
+        (Some(path), Some(partial), true) => {
+            out.points
+                .write_as(partial, Some(target.format), &|| false)
+                .map_err(anyhow::Error::new)?;
+            eprintln!(
+                "interrupted after {} steps: wrote the best {} points so far (E = {:.12e}, \
+                 relative gradient {:.2e}, not a minimum) to {}",
+                out.steps,
+                out.points.len(),
+                summary.energy,
+                out.grad,
+                partial.display()
+            );
+            eprintln!(
+                "resume with: unisphere optimize -i {} -o {} (and the same -p/-a/--method)",
+                partial.display(),
+                path.display()
+            );
+        }
+        (_, _, true) => eprintln!(
+            "interrupted after {} steps; nothing saved (give -o FILE to keep the points)",
+            out.steps
+        ),
+        (None, _, false) => {}
     }
-    if output != Some(Path::new("-")) {
+    if !to_stdout {
         if o.json {
             println!("{}", report::json(&summary));
         } else {
             print!("{}", summary.table());
         }
+    }
+    if interrupted {
+        return Err(Interrupted.into());
     }
     if let Some(hint) = hint(out.reason, out.grad, o.gtol) {
         eprintln!("note: {hint}");

@@ -7,8 +7,11 @@ use crate::points::PointSet;
 use glam::DVec3;
 use std::f64::consts::PI;
 
+/// Saturates at `usize::MAX` instead of overflowing.
 pub fn healpix_count(nside: u32) -> usize {
-    12 * (nside as usize) * (nside as usize)
+    (nside as usize)
+        .saturating_mul(nside as usize)
+        .saturating_mul(12)
 }
 
 pub fn healpix(nside: u32, nested: bool) -> Result<PointSet, GenerateError> {

@@ -20,8 +20,11 @@ use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
 pub fn ieap_count(n: u32) -> usize {
+    // Saturating: huge n must be refused, not overflow.
     let n = n as usize;
-    40 * n * (n.saturating_sub(1)) + 12
+    n.saturating_mul(n.saturating_sub(1))
+        .saturating_mul(40)
+        .saturating_add(12)
 }
 
 /// The flat face: equilateral, inradius 1, corners up, lower left, lower right (CCW).

@@ -23,38 +23,33 @@ pub struct Candidate {
     pub n: usize,
 }
 
-/// For each exact family, the sizes nearest `target` from below and above.
+/// For each exact family, the sizes nearest `target` from below and above. Fast for any
+/// target (no table of every size: binary searches on the monotone counts).
 pub fn candidates(target: usize) -> Vec<Candidate> {
     let mut out = Vec::new();
-    let mut lps: Vec<(usize, u32, u32)> = (1..=((target as f64 / 10.0).sqrt() as u32 + 2))
-        .flat_map(|m| (0..=m).map(move |n| (lp_count(m, n), m, n)))
-        .collect();
-    lps.sort();
-    push_nearest(
-        &mut out,
-        "lp",
-        target,
-        lps.iter().map(|&(c, m, n)| (c, format!("--m {m} --n {n}"))),
-    );
-    let limit = |f: &dyn Fn(u32) -> usize| {
-        (1u32..)
-            .take_while(|&k| f(k) <= target.max(1) * 4 + 100)
-            .collect::<Vec<_>>()
-    };
+    let (below, above) = lp::lp_bracket(target);
+    for (c, m, n) in below.into_iter().chain(above) {
+        out.push(Candidate {
+            method: "lp",
+            params: format!("--m {m} --n {n}"),
+            n: c,
+        });
+    }
+    // PCS counts grow with n up to rounding; check the neighbourhood of the crossing.
+    let pcs_sizes = around(target, 2, &|k| pcs_count(k), 4);
     push_nearest(
         &mut out,
         "pcs",
         target,
-        limit(&|k| pcs_count(k.max(2)))
+        pcs_sizes
             .into_iter()
-            .filter(|&k| k >= 2)
             .map(|k| (pcs_count(k), format!("--n {k}"))),
     );
     push_nearest(
         &mut out,
         "healpix",
         target,
-        limit(&healpix_count)
+        around(target, 1, &healpix_count, 1)
             .into_iter()
             .map(|k| (healpix_count(k), format!("--nside {k}"))),
     );
@@ -62,11 +57,29 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
         &mut out,
         "ieap",
         target,
-        limit(&ieap_count)
+        around(target, 1, &ieap_count, 1)
             .into_iter()
             .map(|k| (ieap_count(k), format!("--res {k}"))),
     );
     out
+}
+
+/// Parameters k ≥ `min` near the first k with f(k) > target (binary search on a count
+/// that grows with k), `spread` on each side.
+fn around(target: usize, min: u32, f: &dyn Fn(u32) -> usize, spread: u32) -> Vec<u32> {
+    let (mut lo, mut hi) = (min, min);
+    while f(hi) <= target && hi < u32::MAX / 4 {
+        hi = hi.saturating_mul(2);
+    }
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if f(mid) <= target {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    (lo.saturating_sub(spread).max(min)..=lo.saturating_add(spread)).collect()
 }
 
 fn push_nearest(

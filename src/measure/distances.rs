@@ -19,7 +19,13 @@ pub fn smallest_pairs(pts: &[DVec3], m: usize) -> Vec<(f64, u32, u32)> {
     // Uniform points: #pairs within ρ ≈ N²ρ²/8; aim 30 % above m.
     let mut rho = ((8.0 * 1.3 * m as f64).sqrt() / n as f64).min(2.0);
     loop {
-        let mut pairs = pairs_within(pts, rho);
+        // Past chord 2 the grid would still miss antipodal pairs (|x − y| = 2 rounds either
+        // way): take every pair.
+        let mut pairs = if rho >= 2.0 {
+            all_pairs(pts)
+        } else {
+            pairs_within(pts, rho)
+        };
         if pairs.len() >= m || rho >= 2.0 {
             pairs.par_sort_unstable_by(|a, b| {
                 a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2))
@@ -27,8 +33,16 @@ pub fn smallest_pairs(pts: &[DVec3], m: usize) -> Vec<(f64, u32, u32)> {
             pairs.truncate(m);
             return pairs;
         }
-        rho = (rho * 1.6).min(2.0 + 1e-9);
+        rho = (rho * 1.6).min(2.0);
     }
+}
+
+/// Every unordered pair.
+fn all_pairs(pts: &[DVec3]) -> Vec<(f64, u32, u32)> {
+    (0..pts.len())
+        .flat_map(|i| (i + 1..pts.len()).map(move |j| (i, j)))
+        .map(|(i, j)| (pts[i].distance(pts[j]), i as u32, j as u32))
+        .collect()
 }
 
 /// Every unordered pair closer than `rho` (a chord length).

@@ -31,24 +31,54 @@ pub fn harmonic(pts: &[DVec3]) -> f64 {
 
 /// K sums Σ_{i<j} f(r_ij)[k] (compensated, rows in parallel) and the smallest distance.
 fn all_pairs<const K: usize>(pts: &[DVec3], f: impl Fn(f64) -> [f64; K] + Sync) -> ([f64; K], f64) {
-    let rows: Vec<([f64; K], f64)> = (0..pts.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut k = [NeumaierSum::default(); K];
-            let mut dmin = f64::INFINITY;
-            for &xj in &pts[i + 1..] {
-                let r = pts[i].distance(xj);
-                dmin = dmin.min(r);
-                for (s, v) in k.iter_mut().zip(f(r)) {
-                    s.add(v);
-                }
+    all_pairs_observed(pts, f, &mut |_, _| true).expect("never stopped")
+}
+
+/// Row blocks of [`all_pairs_observed`]: enough to show progress and stop quickly, few
+/// enough that each keeps every core busy.
+const BLOCKS: usize = 64;
+
+/// As [`all_pairs`], in blocks of rows with about equal pair counts; after each block
+/// `go(pairs done, pairs)` is asked whether to go on (None when it said no).
+fn all_pairs_observed<const K: usize>(
+    pts: &[DVec3],
+    f: impl Fn(f64) -> [f64; K] + Sync,
+    go: &mut dyn FnMut(u64, u64) -> bool,
+) -> Option<([f64; K], f64)> {
+    let n = pts.len();
+    let total = (n as u64) * (n as u64).saturating_sub(1) / 2;
+    let row = |i: usize| {
+        let mut k = [NeumaierSum::default(); K];
+        let mut dmin = f64::INFINITY;
+        for &xj in &pts[i + 1..] {
+            let r = pts[i].distance(xj);
+            dmin = dmin.min(r);
+            for (s, v) in k.iter_mut().zip(f(r)) {
+                s.add(v);
             }
-            (k.map(|v| v.value()), dmin)
-        })
-        .collect();
+        }
+        (k.map(|v| v.value()), dmin)
+    };
+    let mut rows: Vec<([f64; K], f64)> = Vec::with_capacity(n);
+    let (mut start, mut done) = (0usize, 0u64);
+    while start < n {
+        // Rows start..end hold about total / BLOCKS pairs (row i has n − 1 − i).
+        let mut end = start;
+        let mut pairs = 0u64;
+        while end < n && (pairs == 0 || pairs < total / BLOCKS as u64) {
+            pairs += (n - 1 - end) as u64;
+            end += 1;
+        }
+        rows.par_extend((start..end).into_par_iter().map(row));
+        done += pairs;
+        start = end;
+        if !go(done, total) {
+            return None;
+        }
+    }
     let dmin = rows.iter().map(|r| r.1).fold(f64::INFINITY, f64::min);
     let totals = std::array::from_fn(|c| rows.iter().map(|r| r.0[c]).sum::<NeumaierSum>().value());
-    (totals, dmin)
+    Some((totals, dmin))
 }
 
 /// Σ_{i<j} V(r_ij) of `pot` and the smallest distance.
@@ -64,14 +94,29 @@ pub fn pair_energies(
     riesz: Option<f64>,
     pot: Option<&Potential>,
 ) -> (f64, f64, Option<f64>, Option<f64>) {
+    pair_energies_observed(pts, riesz, pot, &mut |_, _| true).expect("never stopped")
+}
+
+/// As [`pair_energies`], asking `go(pairs done, pairs)` after each block of rows whether to
+/// go on; None when it said no.
+pub fn pair_energies_observed(
+    pts: &[DVec3],
+    riesz: Option<f64>,
+    pot: Option<&Potential>,
+    go: &mut dyn FnMut(u64, u64) -> bool,
+) -> Option<(f64, f64, Option<f64>, Option<f64>)> {
     let pair = pot.map(Potential::pair);
-    let ([c, l, r, p], _) = all_pairs(pts, |r| {
-        [
-            1.0 / r,
-            -r.ln(),
-            riesz.map_or(0.0, |s| r.powf(-s)),
-            pair.as_ref().map_or(0.0, |p| p.value(r)),
-        ]
-    });
-    (c, l, riesz.map(|_| r), pot.map(|_| p))
+    let ([c, l, r, p], _) = all_pairs_observed(
+        pts,
+        |r| {
+            [
+                1.0 / r,
+                -r.ln(),
+                riesz.map_or(0.0, |s| r.powf(-s)),
+                pair.as_ref().map_or(0.0, |p| p.value(r)),
+            ]
+        },
+        go,
+    )?;
+    Some((c, l, riesz.map(|_| r), pot.map(|_| p)))
 }

@@ -7,7 +7,7 @@ pub mod energy;
 pub mod structure;
 pub mod voronoi;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, Setting};
 use crate::potential::Potential;
 use crate::PointSet;
 use std::collections::BTreeMap;
@@ -58,6 +58,10 @@ pub struct VoronoiReport {
     /// Their indices.
     pub defects: Vec<usize>,
     pub euler_sum: i64,
+    /// Voronoi vertices where more than three cells meet (co-circular points), by degree;
+    /// their edges of length zero are not counted as neighbours.
+    pub degenerate_vertices: BTreeMap<usize, usize>,
+    pub degenerate_vertex_count: usize,
     /// First-peak pairs by the kinds of their ends (ordered pairs, like the peak's count).
     pub first_peak_types: BTreeMap<&'static str, TypeStats>,
     /// Histograms of the first peak by kind of pair (the paper's stacked g(r) by type).
@@ -94,7 +98,88 @@ pub struct Report {
     pub cap_variance: Option<structure::CapVariance>,
 }
 
+/// The stages of [`measure_observed`], in order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stage {
+    /// The smallest pair distances (first peak, R, minimum spacing).
+    Pairs,
+    /// The hull and its exact Voronoi counts.
+    Voronoi,
+    /// All-pairs energies (O(N²)): advances row block by row block.
+    Energies,
+    /// S(ℓ).
+    StructureFactor,
+    /// The Monte Carlo cap variance.
+    CapVariance,
+}
+
+impl std::fmt::Display for Stage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Stage::Pairs => "pair distances",
+            Stage::Voronoi => "Voronoi cells",
+            Stage::Energies => "all-pairs energies",
+            Stage::StructureFactor => "structure factor",
+            Stage::CapVariance => "cap variance",
+        })
+    }
+}
+
+/// Sees a measurement as it goes (the CLI draws a progress bar from it; the library prints
+/// nothing), and may stop it.
+pub trait Progress {
+    /// `stage` has done `done` of `total` units of work (0 of it when it starts).
+    fn on_progress(&mut self, _stage: Stage, _done: u64, _total: u64) {}
+    /// Asked between stages and blocks of work: `true` ends the measurement with
+    /// [`Error::Interrupted`].
+    fn stop_requested(&self) -> bool {
+        false
+    }
+}
+
+/// Observes nothing.
+impl Progress for () {}
+
+/// Checks the options against N before any work: ν ≥ 1, caps ≥ 1, a Riesz s > 0, ℓmax
+/// below what the O(N·ℓmax²) table allows.
+pub fn check_options(o: &Options) -> Result<()> {
+    if o.nu == 0 {
+        return Err(Error::Setting {
+            name: Setting::Nu,
+            rule: "must be ≥ 1",
+            value: "0".into(),
+        });
+    }
+    if o.caps == Some(0) {
+        return Err(Error::Setting {
+            name: Setting::Caps,
+            rule: "must be ≥ 1",
+            value: "0".into(),
+        });
+    }
+    if let Some(s) = o.riesz {
+        if !(s.is_finite() && s > 0.0) {
+            return Err(Error::Setting {
+                name: Setting::Riesz,
+                rule: "must be a finite number > 0",
+                value: s.to_string(),
+            });
+        }
+    }
+    Ok(())
+}
+
 pub fn measure(set: &PointSet, o: &Options) -> Result<Report> {
+    measure_observed(set, o, &mut ())
+}
+
+/// As [`measure`], with its progress shown to `progress`.
+pub fn measure_observed(
+    set: &PointSet,
+    o: &Options,
+    progress: &mut dyn Progress,
+) -> Result<Report> {
+    check_options(o)?;
     let pts = &set.points;
     let n = pts.len();
     if n < 4 {
@@ -104,9 +189,21 @@ pub fn measure(set: &PointSet, o: &Options) -> Result<Report> {
             got: n,
         });
     }
-    let sorted = distances::smallest_pairs(pts, distances::pairs_needed(n, o.nu));
+    let stage = |p: &mut dyn Progress, s: Stage| {
+        if p.stop_requested() {
+            return Err(Error::Interrupted);
+        }
+        p.on_progress(s, 0, 1);
+        Ok(())
+    };
+    stage(progress, Stage::Pairs)?;
+    // R needs ν distances beyond n* = 6(N − 2); a larger ν than n* gives no R, so it is
+    // not worth fetching more.
+    let ns = 6 * (n - 2);
+    let sorted = distances::smallest_pairs(pts, distances::pairs_needed(n, o.nu.min(ns)));
     let first_peak = distances::first_peak(&sorted, n);
     let separation = distances::separation(&sorted, n, o.nu);
+    stage(progress, Stage::Voronoi)?;
     let vor = voronoi::voronoi(pts)?;
     let defect = |i: u32| vor.degree[i as usize] != 6;
     let names = ["normal_normal", "normal_defect", "defect_defect"];
@@ -156,8 +253,17 @@ pub fn measure(set: &PointSet, o: &Options) -> Result<Report> {
         ..Default::default()
     };
     if o.energies.unwrap_or(n <= AUTO_ENERGY_MAX_N) {
-        let (c, l, r, p) = energy::pair_energies(pts, o.riesz, o.potential.as_ref());
+        stage(progress, Stage::Energies)?;
+        let (c, l, r, p) =
+            energy::pair_energies_observed(pts, o.riesz, o.potential.as_ref(), &mut |d, t| {
+                progress.on_progress(Stage::Energies, d, t);
+                !progress.stop_requested()
+            })
+            .ok_or(Error::Interrupted)?;
         (energy.coulomb, energy.log, energy.riesz, energy.potential) = (Some(c), Some(l), r, p);
+    }
+    if o.lmax.is_some() {
+        stage(progress, Stage::StructureFactor)?;
     }
     let structure_factor = o.lmax.map(|lmax| {
         let s = structure::structure_factor(pts, lmax);
@@ -166,6 +272,9 @@ pub fn measure(set: &PointSet, o: &Options) -> Result<Report> {
             s,
         }
     });
+    if o.caps.is_some() {
+        stage(progress, Stage::CapVariance)?;
+    }
     let cap_variance = o.caps.map(|centres| {
         let theta = structure::default_angles();
         let (mc, err) = structure::cap_variance_mc(pts, &theta, centres, o.seed);
@@ -196,6 +305,8 @@ pub fn measure(set: &PointSet, o: &Options) -> Result<Report> {
             defect_count: vor.defects.len(),
             defects: vor.defects,
             euler_sum: vor.euler_sum,
+            degenerate_vertices: vor.degenerate_vertices,
+            degenerate_vertex_count: vor.degenerate_vertex_count,
             first_peak_types,
             first_peak_hist,
         },

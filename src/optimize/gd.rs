@@ -79,6 +79,10 @@ pub(super) fn minimize(
             steps += 1;
             (rejects, unresolved) = (0, 0);
             tracker.record(steps, now.energy, now.rel_grad, delta);
+            if tracker.checkpoint_due() {
+                let x = engine.points()?;
+                tracker.checkpoint(&x);
+            }
             delta *= GROW;
         } else {
             // A rise is never accepted; neither is a change within rounding.

@@ -167,6 +167,9 @@ pub(super) fn minimize(
         grad = rel_new;
         steps += 1;
         run.tracker.record(steps, energy, grad, t);
+        if run.tracker.checkpoint_due() {
+            run.tracker.checkpoint(&x);
+        }
         // Stalled: neither the energy (beyond its rounding level) nor the best gradient (by
         // 10 %) improved for STALL_STEPS steps. The first time, the curvature memory may be
         // stale (gradients that fell by orders of magnitude, as after nearly coincident

@@ -82,6 +82,15 @@ pub trait Observer {
     fn stop_requested(&self) -> bool {
         false
     }
+    /// Asked after every accepted step: `true` hands the current points to
+    /// [`Observer::on_checkpoint`]. A GPU run copies its points back for that, so say yes
+    /// rarely (every few seconds).
+    fn checkpoint_due(&mut self) -> bool {
+        false
+    }
+    /// The points (flat unit vectors, 3N) after the step `row` describes, when
+    /// [`Observer::checkpoint_due`] asked for them: the state to resume from.
+    fn on_checkpoint(&mut self, _points: &[f64], _row: &TraceRow) {}
 }
 
 /// Stops when the flag is set (from a signal handler, another thread or Python's Ctrl-C).
@@ -231,6 +240,17 @@ impl<'o> Tracker<'o> {
     pub fn stop_requested(&self) -> bool {
         self.observer.stop_requested()
     }
+
+    pub fn checkpoint_due(&mut self) -> bool {
+        self.observer.checkpoint_due()
+    }
+
+    /// Hands `x`, the points after the last recorded step, to the observer.
+    pub fn checkpoint(&mut self, x: &[f64]) {
+        if let Some(row) = self.trace.last().copied() {
+            self.observer.on_checkpoint(x, &row);
+        }
+    }
 }
 
 /// Minimizes the backend's energy starting from `start` (best of `opts.restarts` runs).
@@ -278,10 +298,15 @@ pub fn optimize_observed(
         };
         let out = descend_escaping(s, backend, opts, observer)?;
         let interrupted = out.reason == StopReason::Interrupted;
-        if best.as_ref().is_none_or(|b| out.energy < b.energy) || interrupted {
+        if best.as_ref().is_none_or(|b| out.energy < b.energy) {
             best = Some(out);
         }
         if interrupted {
+            // The best so far, which may be an earlier, finished restart: the call as a whole
+            // was interrupted.
+            if let Some(b) = best.as_mut() {
+                b.reason = StopReason::Interrupted;
+            }
             break;
         }
     }
