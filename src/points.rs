@@ -296,8 +296,8 @@ impl PointSet {
     }
 
     /// As [`PointSet::write`], in `format` (None: the extension's), and abandoned (the
-    /// temporary file removed, the target untouched) as soon as `stop()` says so: the error
-    /// then has [`INTERRUPTED`] as its message.
+    /// temporary file removed, the target untouched) as soon as `stop()` says so (checked
+    /// at every buffer flush): the error then has [`INTERRUPTED`] as its message.
     pub fn write_as(
         &self,
         path: &Path,
@@ -317,7 +317,7 @@ impl PointSet {
         let fail = |e: std::io::Error| PointsError {
             path: path.into(),
             line: None,
-            message: if e.kind() == std::io::ErrorKind::Interrupted {
+            message: if is_stopped(&e) {
                 INTERRUPTED.into()
             } else if path.as_os_str() == "-" {
                 format!("cannot write to stdout: {e}")
@@ -340,7 +340,29 @@ impl PointSet {
 /// The message of a write abandoned on request.
 pub const INTERRUPTED: &str = "interrupted: nothing written";
 
-/// A writer that fails with `ErrorKind::Interrupted` once `stop()` is true.
+/// The error of a write abandoned on request. Not `ErrorKind::Interrupted`: `write_all`
+/// retries those forever.
+#[derive(Debug)]
+struct StopWrite;
+
+impl fmt::Display for StopWrite {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(INTERRUPTED)
+    }
+}
+
+impl std::error::Error for StopWrite {}
+
+fn stop_error() -> std::io::Error {
+    std::io::Error::other(StopWrite)
+}
+
+/// Whether `e` is a write abandoned on request (by [`write_atomic_stoppable`]).
+pub fn is_stopped(e: &std::io::Error) -> bool {
+    e.get_ref().is_some_and(|r| r.is::<StopWrite>())
+}
+
+/// A writer that fails with [`StopWrite`] once `stop()` is true.
 struct Stoppable<'s, W> {
     inner: W,
     stop: &'s dyn Fn() -> bool,
@@ -349,10 +371,7 @@ struct Stoppable<'s, W> {
 impl<W: Write> Write for Stoppable<'_, W> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         if (self.stop)() {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::Interrupted,
-                INTERRUPTED,
-            ));
+            return Err(stop_error());
         }
         self.inner.write(buf)
     }
@@ -394,10 +413,7 @@ pub fn write_atomic_stoppable(
         w.flush()?;
         let file = w.into_inner().map_err(|e| e.into_error())?.inner;
         if stop() {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::Interrupted,
-                INTERRUPTED,
-            ));
+            return Err(stop_error());
         }
         file.sync_all()?;
         std::fs::rename(&tmp, path)

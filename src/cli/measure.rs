@@ -110,6 +110,7 @@ impl Drop for Bar {
 }
 
 pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
+    interrupt::install();
     if let Some(n) = points::peek_len(&a.input) {
         a.limits.check(
             "measuring",
@@ -139,7 +140,6 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         potential,
     };
     measure::check_options(&opts).explained()?;
-    interrupt::install();
     let mut bar = Bar {
         enabled: !a.quiet,
         start: Instant::now(),
@@ -154,7 +154,7 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     if let Some(path) = &a.hist {
         let h = distances::histograms(&set.points, a.bins);
         write_atomic_stoppable(path, &interrupt::requested, |w| h.write_csv(w)).map_err(|e| {
-            if e.kind() == std::io::ErrorKind::Interrupted {
+            if points::is_stopped(&e) {
                 Interrupted.into()
             } else {
                 anyhow::anyhow!("{}: cannot write: {e}", path.display())

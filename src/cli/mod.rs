@@ -62,3 +62,55 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Devices(a) => devices::run(a),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    /// Options and subcommands without help text, anywhere below `cmd`.
+    fn blank_help(cmd: &clap::Command, path: &str, blank: &mut Vec<String>) {
+        for arg in cmd.get_arguments() {
+            let id = arg.get_id().as_str();
+            if id == "help" || id == "version" || arg.is_hide_set() {
+                continue;
+            }
+            let help = arg.get_help().map(|h| h.to_string()).unwrap_or_default();
+            if help.trim().is_empty() {
+                blank.push(format!("{path} --{id}"));
+            }
+        }
+        for sub in cmd.get_subcommands() {
+            let name = format!("{path} {}", sub.get_name());
+            let about = sub.get_about().map(|h| h.to_string()).unwrap_or_default();
+            if about.trim().is_empty() && sub.get_name() != "help" {
+                blank.push(format!("{name} (no about)"));
+            }
+            blank_help(sub, &name, blank);
+        }
+    }
+
+    /// Every option and subcommand, anywhere in the tree, has help text (the issue found
+    /// `measure -a`/`--r0`, `--count` and `bench -p`/`--json` blank).
+    #[test]
+    fn every_option_in_the_command_tree_has_help() {
+        let mut cmd = Cli::command();
+        cmd.build();
+        let mut blank = Vec::new();
+        blank_help(&cmd, "unisphere", &mut blank);
+        assert!(blank.is_empty(), "blank help: {blank:#?}");
+    }
+
+    /// The walk can fail: a blank option two levels down is caught.
+    #[test]
+    fn the_help_walk_catches_a_blank_option() {
+        let cmd = clap::Command::new("x").subcommand(
+            clap::Command::new("y")
+                .about("documented")
+                .arg(clap::Arg::new("undocumented").long("undocumented")),
+        );
+        let mut blank = Vec::new();
+        blank_help(&cmd, "x", &mut blank);
+        assert_eq!(blank, ["x y --undocumented"]);
+    }
+}

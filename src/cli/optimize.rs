@@ -105,6 +105,7 @@ pub struct RunArgs {
 }
 
 pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
+    interrupt::install();
     let out = Target::new(a.output.as_deref(), a.output_format, &a.opts)?;
     // A size the file declares is checked (memory, GPU buffers) before the file is read.
     let backend = match points::peek_len(&a.input) {
@@ -120,6 +121,7 @@ pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
 }
 
 pub fn run_generated(a: RunArgs) -> anyhow::Result<()> {
+    interrupt::install();
     let out = Target::new(
         a.generator.output().output.as_deref(),
         a.generator.output().output_format,

@@ -35,8 +35,11 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
             n: c,
         });
     }
-    // PCS counts grow with n up to rounding; check the neighbourhood of the crossing.
-    let pcs_sizes = around(target, 2, &|k| pcs_count(k), 4);
+    // PCS counts grow with n (≈ (2√3/π) n², each an O(n) sum): search near that estimate,
+    // and check the neighbourhood of the crossing.
+    let est = (target as f64 / (2.0 * 3f64.sqrt() / std::f64::consts::PI)).sqrt();
+    let pcs_min = ((0.98 * est) as u32).max(2);
+    let pcs_sizes = around(target, pcs_min, &|k| pcs_count(k), 2);
     push_nearest(
         &mut out,
         "pcs",
@@ -69,8 +72,9 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
 fn around(target: usize, min: u32, f: &dyn Fn(u32) -> usize, spread: u32) -> Vec<u32> {
     let (mut lo, mut hi) = (min, min);
     while f(hi) <= target && hi < u32::MAX / 4 {
-        hi = hi.saturating_mul(2);
+        hi = hi.saturating_add(hi / 16 + 1);
     }
+    lo = lo.max(hi - (hi - lo).min(hi / 16 + 1));
     while lo < hi {
         let mid = lo + (hi - lo) / 2;
         if f(mid) <= target {

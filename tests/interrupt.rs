@@ -1,0 +1,263 @@
+//! Ctrl-C and SIGTERM sent to the real binary: what each command leaves behind.
+
+mod common;
+
+use common::{bin, tmp};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use std::process::{Child, Output, Stdio};
+use std::time::{Duration, Instant};
+use unisphere::{generate, PointSet};
+
+fn spawn(args: &[&str]) -> Child {
+    bin()
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("binary starts")
+}
+
+/// Waits until `ready()` (polling every 5 ms, at most `limit`), then sends `signal`.
+fn signal_when(child: Child, signal: i32, limit: Duration, ready: impl Fn() -> bool) -> Output {
+    let t = Instant::now();
+    while !ready() {
+        assert!(t.elapsed() < limit, "the condition to signal on never came");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // SAFETY: kill(2) on the pid of a child we spawned and have not waited for.
+    let rc = unsafe { libc::kill(child.id() as i32, signal) };
+    assert_eq!(rc, 0);
+    // A command that ignores the signal must fail the test, not hang it.
+    let mut child = child;
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > Duration::from_secs(60) {
+            let _ = child.kill();
+            panic!("still running 60 s after the signal");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    child.wait_with_output().unwrap()
+}
+
+fn temp_files(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".tmp"))
+        .collect()
+}
+
+/// V3 with α = 7 by brute force: Σ_{i<j} (r0/r)^7, r0 = √(16η/N), η = π/√12.
+fn v3_energy(set: &PointSet) -> f64 {
+    let n = set.len();
+    let eta = std::f64::consts::PI / 12f64.sqrt();
+    let r0 = (16.0 * eta / n as f64).sqrt();
+    let mut e = 0.0;
+    for i in 0..n {
+        for j in i + 1..n {
+            e += (r0 / set.points[i].distance(set.points[j])).powi(7);
+        }
+    }
+    e
+}
+
+/// LP(14, 0) (1962 points) moved by seeded Gaussian noise: GD takes thousands of steps
+/// (seconds) back to the LP minimum, a single basin.
+fn perturbed_lp(path: &Path) -> PointSet {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let lp = generate::lp(14, 0).unwrap();
+    let set = PointSet::from_directions(lp.points.iter().map(|&p| {
+        let noise = DVec3::new(
+            rng.random_range(-0.01..0.01),
+            rng.random_range(-0.01..0.01),
+            rng.random_range(-0.01..0.01),
+        );
+        p + noise
+    }));
+    set.write(path).unwrap();
+    set
+}
+
+const OPT: [&str; 9] = [
+    "--method",
+    "gd",
+    "-p",
+    "v3",
+    "-a",
+    "7",
+    "--backend",
+    "cpu-f64-simd",
+    "-q",
+];
+
+fn optimize(args: &[&str]) -> Output {
+    bin().args(args).args(OPT).output().unwrap()
+}
+
+#[test]
+fn ctrl_c_during_optimize_keeps_the_best_points_and_resume_reaches_the_same_minimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let start_path = tmp(&dir, "start.npy");
+    let start = perturbed_lp(&start_path);
+    let e_start = v3_energy(&start);
+    let s = start_path.to_str().unwrap();
+
+    let full_path = tmp(&dir, "full.npy");
+    let o = optimize(&["optimize", "-i", s, "-o", full_path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let e_full = v3_energy(&PointSet::read(&full_path).unwrap().0);
+
+    // The same run, stopped by SIGINT once its first checkpoint is on disk.
+    let out = tmp(&dir, "best.npy");
+    let partial = tmp(&dir, "best.partial.npy");
+    let mut args = vec!["optimize", "-i", s, "-o", out.to_str().unwrap()];
+    args.extend(OPT);
+    args.extend(["--checkpoint-every", "0.2"]);
+    let o = signal_when(spawn(&args), libc::SIGINT, Duration::from_secs(60), || {
+        partial.exists()
+    });
+    let err = common::stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(!out.exists(), "an interrupted run must not write -o itself");
+    assert!(
+        temp_files(dir.path()).is_empty(),
+        "{:?}",
+        temp_files(dir.path())
+    );
+    assert!(err.contains("resume with: unisphere optimize -i"), "{err}");
+    assert!(err.contains(partial.to_str().unwrap()), "{err}");
+    let (kept, _) = PointSet::read(&partial).expect("the partial file is a valid point file");
+    assert_eq!(kept.len(), start.len());
+    let e_kept = v3_energy(&kept);
+    assert!(e_kept < e_start, "{e_kept} ≥ start {e_start}");
+    assert!(
+        e_kept > e_full,
+        "interrupted at the minimum already: {e_kept} vs {e_full}"
+    );
+    // The summary on stdout says so too.
+    assert!(common::stdout(&o).contains("interrupted"));
+
+    // Resume from the partial file: the same minimum, and the partial file is gone.
+    let o = optimize(&[
+        "optimize",
+        "-i",
+        partial.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let err = common::stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("wrote 1962 points to {}", out.display())),
+        "{err}"
+    );
+    assert!(!partial.exists(), "a finished run removes its partial file");
+    let e_resumed = v3_energy(&PointSet::read(&out).unwrap().0);
+    assert!(
+        ((e_resumed - e_full) / e_full).abs() < 1e-10,
+        "resumed {e_resumed} vs uninterrupted {e_full}"
+    );
+}
+
+#[test]
+fn sigterm_during_run_writes_the_partial_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tmp(&dir, "r.csv");
+    let partial = tmp(&dir, "r.partial.csv");
+    let args = [
+        "run",
+        "random",
+        "--count",
+        "1500",
+        "--seed",
+        "3",
+        "-o",
+        out.to_str().unwrap(),
+        "-p",
+        "coulomb",
+        "--method",
+        "gd",
+        "--backend",
+        "cpu-f64-simd",
+        "--gtol",
+        "1e-9",
+        "-q",
+        "--checkpoint-every",
+        "0.2",
+    ];
+    let o = signal_when(spawn(&args), libc::SIGTERM, Duration::from_secs(60), || {
+        partial.exists()
+    });
+    assert_eq!(o.status.code(), Some(130), "{}", common::stderr(&o));
+    assert!(!out.exists());
+    assert!(temp_files(dir.path()).is_empty());
+    let (kept, _) = PointSet::read(&partial).unwrap();
+    let coulomb = |s: &PointSet| {
+        let mut e = 0.0;
+        for i in 0..s.len() {
+            for j in i + 1..s.len() {
+                e += 1.0 / s.points[i].distance(s.points[j]);
+            }
+        }
+        e
+    };
+    let start = generate::random(1500, 3).unwrap();
+    assert!(coulomb(&kept) < coulomb(&start));
+}
+
+#[test]
+fn ctrl_c_while_generate_writes_a_large_file_removes_the_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tmp(&dir, "big.csv");
+    let args = [
+        "generate",
+        "random",
+        "--count",
+        "3000000",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    let d = dir.path().to_path_buf();
+    let o = signal_when(spawn(&args), libc::SIGINT, Duration::from_secs(60), || {
+        !temp_files(&d).is_empty()
+    });
+    let err = common::stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted: nothing written"), "{err}");
+    assert!(
+        temp_files(dir.path()).is_empty(),
+        "{:?}",
+        temp_files(dir.path())
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn ctrl_c_during_measure_stops_it_and_leaves_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = tmp(&dir, "r.npy");
+    generate::random(20_000, 5).unwrap().write(&input).unwrap();
+    let hist = tmp(&dir, "h.csv");
+    let args = [
+        "measure",
+        "-i",
+        input.to_str().unwrap(),
+        "--energies",
+        "--hist",
+        hist.to_str().unwrap(),
+        "-q",
+    ];
+    let t = Instant::now();
+    let o = signal_when(spawn(&args), libc::SIGINT, Duration::from_secs(5), || {
+        t.elapsed() > Duration::from_millis(300)
+    });
+    let err = common::stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    assert!(!hist.exists());
+    assert!(temp_files(dir.path()).is_empty());
+}
