@@ -6,6 +6,7 @@ use unisphere::report;
 
 #[derive(Args, Debug)]
 pub struct DevicesArgs {
+    /// Print the adapters as JSON ({"adapters": [...]}, the fields of the table).
     #[arg(long)]
     pub json: bool,
 }
