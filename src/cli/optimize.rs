@@ -238,6 +238,15 @@ fn optimize_and_report(
         None => build_backend(start.len(), o)?,
     };
     let pot = b.potential();
+    let n = start.len() as f64;
+    if n > 1e6 {
+        // All pairs: a size that fits in memory can still take hours per step.
+        eprintln!(
+            "note: N = {}: every evaluation sums {:.1e} pair terms (all pairs, O(N²))",
+            start.len(),
+            n * (n - 1.0) / 2.0
+        );
+    }
     let opts = Options {
         method: o.method,
         max_steps: o.max_steps,
