@@ -792,3 +792,13 @@ fn every_parser_survives_random_bytes_and_mutated_files() {
     // Both outcomes happen: the mutations are neither all harmless nor all fatal.
     assert!(ok > 100 && err > 1000, "ok {ok}, err {err}");
 }
+
+#[test]
+fn the_readme_never_said_how_to_put_unisphere_on_the_path() {
+    let readme =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    // Right after the two commands at the top: the code block closes, then the install line.
+    let after_block = readme.split("```").nth(2).expect("a code block at the top");
+    let first = after_block.lines().find(|l| !l.trim().is_empty()).unwrap();
+    assert!(first.contains("cargo install --path ."), "{first}");
+}

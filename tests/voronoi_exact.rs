@@ -78,7 +78,10 @@ fn rotation(rng: &mut impl Rng) -> DQuat {
         rng.random_range(-1.0..1.0),
         rng.random_range(-1.0..1.0),
     );
-    DQuat::from_axis_angle(axis.normalize(), rng.random_range(0.0..6.28))
+    DQuat::from_axis_angle(
+        axis.normalize(),
+        rng.random_range(0.0..std::f64::consts::TAU),
+    )
 }
 
 fn cube() -> Vec<DVec3> {
@@ -138,6 +141,22 @@ fn small_random_and_symmetric_sets_equal_the_brute_force_voronoi() {
         let n = 4 + k % 21;
         let set = generate::random(n, 1000 + k as u64).unwrap();
         check_against_brute_force(&format!("random N={n} #{k}"), &set.points);
+        checked += 1;
+    }
+    // Sets inside a cap (all in one hemisphere, or a smaller cap): the hull then has faces
+    // whose plane passes near or beyond the centre.
+    for k in 0..400 {
+        let n = 4 + k % 17;
+        let cap: f64 = [0.3, 1.0, 1.5, 1.57][k % 4];
+        let pts: Vec<DVec3> = (0..n)
+            .map(|_| {
+                let z = rng.random_range(cap.cos()..1.0);
+                let phi = rng.random_range(0.0..std::f64::consts::TAU);
+                let s = (1.0 - z * z).sqrt();
+                DVec3::new(s * phi.cos(), s * phi.sin(), z)
+            })
+            .collect();
+        check_against_brute_force(&format!("cap {cap} N={n} #{k}"), &pts);
         checked += 1;
     }
     // Symmetric sets, exactly co-circular quadruples included, rotated and permuted, and

@@ -16,12 +16,14 @@ pub fn lp_count(m: u32, n: u32) -> usize {
     usize::try_from(c).unwrap_or(usize::MAX)
 }
 
+/// (N, m, n).
+pub(crate) type LpSize = (usize, u32, u32);
+
 /// For each m ≥ 1 up to where LP(m, 0) passes `target`: the (m, n) with the largest N ≤
 /// target and the smallest N > target (N grows with n at fixed m, so each is a binary
 /// search): O(√target · log target), no table of all sizes.
-pub(crate) fn lp_bracket(target: usize) -> (Option<(usize, u32, u32)>, Option<(usize, u32, u32)>) {
-    let (mut below, mut above): (Option<(usize, u32, u32)>, Option<(usize, u32, u32)>) =
-        (None, None);
+pub(crate) fn lp_bracket(target: usize) -> (Option<LpSize>, Option<LpSize>) {
+    let (mut below, mut above): (Option<LpSize>, Option<LpSize>) = (None, None);
     let mut m = 1u32;
     loop {
         // Largest n in 0..=m with count ≤ target, if any.
