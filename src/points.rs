@@ -671,8 +671,13 @@ fn parse_npy(bytes: &[u8]) -> RowResult {
         ));
     }
     // The header's shape is not to be trusted: no more values than the bytes can hold.
+    let itemsize = if npy.dtype().descr().contains("f4") {
+        4
+    } else {
+        8
+    };
     let values_declared = shape[0].saturating_mul(3);
-    if values_declared.saturating_mul(4) > bytes.len() as u64 {
+    if values_declared.saturating_mul(itemsize) > bytes.len() as u64 {
         return Err((
             None,
             format!(

@@ -161,6 +161,13 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
             }
         })?;
     }
+    if interrupt::requested() {
+        eprintln!("interrupted");
+        return Err(Interrupted.into());
+    }
+    // Lanczos does not poll the flag: from here Ctrl-C ends the process at once (nothing
+    // is being written any more).
+    interrupt::restore_default();
     let hessian = match (a.hessian, potential) {
         (true, Some(pot)) => Some(
             hessian::lowest_eigenvalues(

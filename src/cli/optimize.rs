@@ -267,15 +267,7 @@ fn optimize_and_report(
     });
     let out = optimize::optimize_observed(start, b.as_mut(), &opts, &mut observer).explained()?;
     drop(observer);
-    let summary = RunSummary::new(
-        what,
-        start,
-        &pot,
-        o.method,
-        b.name(),
-        (o.gtol, o.restarts),
-        &out,
-    );
+    // The points are written first: the f64 verification of the summary is O(N²).
     if let Some(path) = &o.trace {
         optimize::write_trace(path, &out.trace).explained()?;
     }
@@ -306,7 +298,7 @@ fn optimize_and_report(
                  relative gradient {:.2e}, not a minimum) to {}",
                 out.steps,
                 out.points.len(),
-                summary.energy,
+                out.energy,
                 out.grad,
                 partial.display()
             );
@@ -322,6 +314,15 @@ fn optimize_and_report(
         ),
         (None, _, false) => {}
     }
+    let summary = RunSummary::new(
+        what,
+        start,
+        &pot,
+        o.method,
+        b.name(),
+        (o.gtol, o.restarts),
+        &out,
+    );
     if !to_stdout {
         if o.json {
             println!("{}", report::json(&summary));
