@@ -1,9 +1,9 @@
 //! `paper`: the whole paper — sweeps, fits, figures and index.md — into one directory.
 
 use super::args::gpu_options;
+use super::interrupt::{self, Interrupted};
 use clap::Args;
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 use unisphere::backend::BackendKind;
 use unisphere::experiments::paper::{self, Scale};
 use unisphere::experiments::sweep::Settings;
@@ -62,21 +62,28 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
         );
         bar
     });
-    let stop = AtomicBool::new(false);
-    let report = paper::run(
-        &a.out,
-        &plan,
-        &settings,
-        jobs,
-        &stop,
-        &|stage, done, total| {
+    interrupt::install();
+    let stop = interrupt::Stop::with(());
+    let progress = |stage: &str, done: usize, total: usize| {
+        if let Some(b) = &bar {
+            b.set_message(stage.to_string());
+            b.set_length(total.max(1) as u64);
+            b.set_position(done as u64);
+        }
+    };
+    let report = match paper::run(&a.out, &plan, &settings, jobs, &stop, &progress) {
+        Err(unisphere::experiments::ExperimentError::Interrupted) => {
             if let Some(b) = &bar {
-                b.set_message(stage.to_string());
-                b.set_length(total.max(1) as u64);
-                b.set_position(done as u64);
+                b.abandon();
             }
-        },
-    )?;
+            eprintln!(
+                "interrupted: the finished sweep rows are in {}; rerun the same command to resume",
+                a.out.join("tables").display()
+            );
+            return Err(Interrupted.into());
+        }
+        r => r?,
+    };
     if let Some(b) = &bar {
         b.finish_and_clear();
     }

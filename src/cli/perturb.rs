@@ -34,7 +34,7 @@ pub struct PerturbArgs {
 }
 
 pub fn run(a: PerturbArgs) -> anyhow::Result<()> {
-    let mut set = read_points(&a.input)?;
+    let mut set = read_points(&a.input, None)?;
     if a.pre_gd {
         let pot = a.potential.build(set.len())?;
         let mut b = a.backend.build(pot)?;

@@ -137,7 +137,7 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
             view,
             output,
         } => {
-            let set = read_points(&input)?;
+            let set = read_points(&input, None)?;
             let v = glam::DVec3::new(view[0], view[1], view[2]);
             anyhow::ensure!(
                 v.length() > 0.0 && v.is_finite(),
@@ -152,7 +152,7 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
         PlotCommand::Distances { input, output } => {
             let mut sets = Vec::new();
             for p in &input {
-                let set = read_points(p)?;
+                let set = read_points(p, None)?;
                 sets.push(figures::distances(&name_of(p), &set, None)?);
             }
             let (types, laws) = (sibling(&output, "types"), sibling(&output, "random"));
@@ -171,7 +171,7 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
             anyhow::ensure!(caps >= 1, "--caps must be ≥ 1");
             let mut sets = Vec::new();
             for p in &input {
-                let set = read_points(p)?;
+                let set = read_points(p, None)?;
                 sets.push(figures::hyper(&name_of(p), &set, lmax, caps));
             }
             plot::render(&figures::hyperuniformity(&sets), &output)?;

@@ -1,10 +1,10 @@
 //! `sweep`: a grid of optimizations and measures into one table; `sweep merge`.
 
 use super::args::{explain, gpu_options};
+use super::interrupt::{self, Interrupted};
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 use std::sync::Mutex;
 use unisphere::backend::BackendKind;
 use unisphere::experiments::sweep::{self, Grid, Settings, Size};
@@ -386,7 +386,8 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         bar
     });
     let state = Mutex::new((appender, Vec::new(), Vec::new()));
-    let stop = AtomicBool::new(false);
+    interrupt::install();
+    let stop = interrupt::Stop::with(());
     sweep::run(&cases, &settings, jobs, &stop, &|case, result| {
         let mut guard = state.lock().expect("no panics while holding it");
         let (appender, rows, failures) = &mut *guard;
@@ -423,6 +424,14 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         b.finish_and_clear();
     }
     let (_, rows, failures) = state.into_inner().expect("no panics while holding it");
+    if interrupt::requested() {
+        eprintln!(
+            "interrupted: {} rows written to {}; the cases that were running are not; rerun the same command to resume",
+            rows.len(),
+            output.display()
+        );
+        return Err(Interrupted.into());
+    }
     if args.grid.print && !rows.is_empty() {
         print!("{}", summary_table(&rows));
     }

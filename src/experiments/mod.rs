@@ -26,6 +26,9 @@ pub enum ExperimentError {
     Fit(#[from] fit::FitError),
     #[error(transparent)]
     Plot(#[from] crate::report::plot::PlotError),
+    /// The observer asked to stop; what was finished is saved (rerun to resume).
+    #[error("interrupted")]
+    Interrupted,
 }
 
 pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;

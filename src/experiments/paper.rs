@@ -216,11 +216,7 @@ pub fn run(
         );
     }
     if stop.stop_requested() {
-        return Err(ExperimentError::Run(crate::error::Error::Setting {
-            name: crate::error::Setting::Jobs,
-            rule: "was interrupted; rerun the same command to resume",
-            value: "paper".into(),
-        }));
+        return Err(ExperimentError::Interrupted);
     }
     progress("generators", 0, 1);
     let compared = compare_generators(plan, settings)?;
