@@ -18,6 +18,8 @@ pub enum Error {
     Gpu(#[from] GpuError),
     #[error(transparent)]
     Hessian(#[from] HessianError),
+    #[error(transparent)]
+    Cutoff(#[from] CutoffError),
     /// An optimizer or measure setting outside its domain.
     #[error("{name} {rule}, got {value}")]
     Setting {
@@ -167,4 +169,15 @@ pub enum HessianError {
     BadLength { got: usize, expected: usize },
     #[error("invalid Lanczos options: {0}")]
     BadOptions(&'static str),
+}
+
+/// Invalid cutoff settings.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum CutoffError {
+    #[error("the cutoff must be a finite number > 0 (in units of r0), got {0}")]
+    Rc(f64),
+    #[error("the neighbour-list skin must be a finite number ≥ 0, got {0}")]
+    Skin(f64),
+    #[error("the cutoff tolerance must be a finite number > 0, got {0}")]
+    Tol(f64),
 }

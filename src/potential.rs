@@ -203,6 +203,102 @@ impl Pair {
     }
 }
 
+/// Where a smooth truncation starts, as a fraction of rc: V·S with S falling from 1 at
+/// rs = this·rc to 0 at rc. A wide, smooth switch lets the truncated sums of a near-uniform
+/// set cancel far better than a hard cut (whose ragged edge of pairs gives a
+/// random-walk-like error); pairs below rs are exact.
+pub const SWITCH_START: f64 = 0.7;
+
+/// A smooth truncation of a potential: V_c(r) = V(r)·S(r), with S = 1 up to `rs`, 0 from
+/// `rc`, and a C³ polynomial step between. Energy and gradient of V_c are those of one
+/// function (what L-BFGS's line search and GD's acceptance need); a hard cut would make the
+/// energy jump as pairs cross rc.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Cutoff {
+    /// The cutoff chord: pairs at r ≥ rc contribute nothing.
+    pub rc: f64,
+    /// Where the switch starts.
+    pub rs: f64,
+}
+
+impl Cutoff {
+    /// The switch over [SWITCH_START·rc, rc] (rc a finite chord > 0, checked by the caller).
+    pub fn new(rc: f64) -> Cutoff {
+        Cutoff {
+            rc,
+            rs: SWITCH_START * rc,
+        }
+    }
+
+    /// S(r) and dS/dr: S = 1 − t⁴(35 − 84t + 70t² − 20t³), t = (r − rs)/(rc − rs), so
+    /// dS/dr = −140 t³(1 − t)³/(rc − rs): its first three derivatives vanish at both ends.
+    #[inline]
+    pub fn switch(&self, r: f64) -> (f64, f64) {
+        if r <= self.rs {
+            return (1.0, 0.0);
+        }
+        if r >= self.rc {
+            return (0.0, 0.0);
+        }
+        let w = self.rc - self.rs;
+        let t = (r - self.rs) / w;
+        let t3 = t * t * t;
+        let u = 1.0 - t;
+        let s = 1.0 - t3 * t * (35.0 + t * (-84.0 + t * (70.0 - 20.0 * t)));
+        (s, -140.0 * t3 * u * u * u / w)
+    }
+
+    /// V_c(r) and dV_c/dr.
+    #[inline]
+    pub fn value_slope(&self, pair: &Pair, r: f64) -> (f64, f64) {
+        let (v, dv) = pair.value_slope(r);
+        let (s, ds) = self.switch(r);
+        (v * s, dv * s + v * ds)
+    }
+
+    /// The continuum tails of a uniform density, u = V − V_c: (∫ u·r dr, ∫ u'·(r/2)·r dr)
+    /// over [rs, 2], by Simpson's rule in ln r on [rs, rc] and [rc, 2] apart (the switch
+    /// ends at rc). N uniform points have N(N−1)/4 · r dr unordered pairs at chord r, so the
+    /// energy tail is N(N−1)/4 times the first; a point's radial gradient tail (the outward
+    /// component of (x_i − x_j)/r is r/2) is (N−1)/2 times the second.
+    pub fn tail_integrals(&self, pot: &Potential) -> (f64, f64) {
+        let pair = pot.pair();
+        let f = |r: f64| {
+            let (v, dv) = pair.value_slope(r);
+            let (s, ds) = self.switch(r);
+            let (u, du) = (v * (1.0 - s), dv * (1.0 - s) - v * ds);
+            // dr = r d(ln r)
+            (u * r * r, du * 0.5 * r * r * r)
+        };
+        let simpson = |a: f64, b: f64| -> (f64, f64) {
+            if b <= a {
+                return (0.0, 0.0);
+            }
+            const K: usize = 4096;
+            let (la, lb) = (a.ln(), b.ln());
+            let h = (lb - la) / K as f64;
+            let (mut e, mut g) = (0.0, 0.0);
+            for k in 0..=K {
+                let w = if k == 0 || k == K {
+                    1.0
+                } else if k % 2 == 1 {
+                    4.0
+                } else {
+                    2.0
+                };
+                let (fe, fg) = f((la + k as f64 * h).exp());
+                e += w * fe;
+                g += w * fg;
+            }
+            (e * h / 3.0, g * h / 3.0)
+        };
+        let (a, b) = (self.rs.min(2.0), self.rc.min(2.0));
+        let (e1, g1) = simpson(a, b);
+        let (e2, g2) = simpson(b, 2.0);
+        (e1 + e2, g1 + g2)
+    }
+}
+
 /// The potential's constants as the f32 kernels take them, packed once for the CPU SIMD
 /// kernel and the WGSL `PotParams` (a test holds the two layouts equal). Both kernels sum
 /// w = (unit/r)^α·e^(−βr) and s = w·(α/r² + β/r) when β ≠ 0, or s = w/r² when β = 0 (the

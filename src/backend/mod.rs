@@ -3,8 +3,10 @@
 
 pub mod cpu;
 pub mod cpu64;
+pub mod cutoff;
 pub mod engine;
 pub mod gpu;
+pub mod neighbours;
 pub mod reference;
 pub mod simd;
 pub mod simd64;

@@ -1,0 +1,450 @@
+//! `cpu-f64-cutoff`: energy and gradient over the pairs closer than rc only, from Verlet
+//! neighbour lists ([`NeighbourList`]), in f64 on all cores. Cost and memory O(N·k), k the
+//! neighbours within rc + skin.
+//!
+//! It evaluates E_c = Σ_{i<j} V(r)·S(r) (the smooth truncation [`Cutoff`]) plus the
+//! continuum tail of the pairs it leaves out, a constant for a given N: the energy and its
+//! gradient belong to one function, so L-BFGS and GD see a consistent pair. The gradient
+//! also gets the continuum tail's radial part (the far field's outward push, which enters
+//! the mean gradient norm that gtol is relative to); the tangential far field of a
+//! near-uniform set cancels, and what is left of it is the error that
+//! [`crate::backend::cutoff::choose`] bounds.
+
+use super::neighbours::{CellGrid, NeighbourList};
+use super::reference;
+use super::{Backend, Precision};
+use crate::error::{CutoffError, Result};
+use crate::potential::{default_r0, Cutoff, Pair, Potential};
+use crate::sum::NeumaierSum;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Rows per parallel task of the kernel.
+const ROWS_PER_TASK: usize = 512;
+/// Default skin, in units of r0: a list survives until some point moved r0/2 (L-BFGS caps a
+/// step at half the spacing, and near a minimum steps are far smaller).
+pub const DEFAULT_SKIN: f64 = 1.0;
+
+/// The cutoff backend.
+pub struct CutoffBackend {
+    pot: Potential,
+    cut: Cutoff,
+    list: NeighbourList,
+    /// ∫ (V − V_c) r dr and ∫ (V − V_c)' (r/2) r dr over [rs, 2] (see
+    /// [`Cutoff::tail_integrals`]).
+    tails: (f64, f64),
+    /// Scratch: the points and gradient in cell order.
+    xs: Vec<[f64; 3]>,
+    gs: Vec<[f64; 3]>,
+}
+
+impl CutoffBackend {
+    /// Pairs closer than `rc` (a chord, > 0) with Verlet lists of skin `skin` (a chord, ≥ 0).
+    pub fn new(pot: Potential, rc: f64, skin: f64) -> Result<CutoffBackend> {
+        if !(rc.is_finite() && rc > 0.0) {
+            return Err(CutoffError::Rc(rc).into());
+        }
+        if !(skin.is_finite() && skin >= 0.0) {
+            return Err(CutoffError::Skin(skin).into());
+        }
+        let cut = Cutoff::new(rc);
+        Ok(CutoffBackend {
+            pot,
+            cut,
+            list: NeighbourList::new(rc, skin),
+            tails: cut.tail_integrals(&pot),
+            xs: Vec::new(),
+            gs: Vec::new(),
+        })
+    }
+
+    /// With rc given in units of the spacing r0 = √(16η/N) and the default skin.
+    pub fn with_rc_units(pot: Potential, rc_r0: f64, n: usize) -> Result<CutoffBackend> {
+        let r0 = default_r0(n.max(1));
+        CutoffBackend::new(pot, rc_r0 * r0, DEFAULT_SKIN * r0)
+    }
+
+    pub fn cutoff(&self) -> Cutoff {
+        self.cut
+    }
+
+    pub fn list(&self) -> &NeighbourList {
+        &self.list
+    }
+
+    /// The continuum energy of the pairs left out, for N points: N(N−1)/4 ∫ (V − V_c) r dr.
+    pub fn energy_tail(&self, n: usize) -> f64 {
+        let n = n as f64;
+        0.25 * n * (n - 1.0) * self.tails.0
+    }
+
+    /// The outward gradient every point gets from the pairs left out (continuum).
+    pub fn radial_tail(&self, n: usize) -> f64 {
+        0.5 * (n as f64 - 1.0) * self.tails.1
+    }
+
+    /// E_c = Σ_{i<j} V_c(r_ij) (no tail) and ∇E_c, written to `grad`; rebuilds the lists
+    /// where some point moved past the skin.
+    pub fn truncated(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
+        let n = x.len() / 3;
+        self.list.update(x);
+        let order = self.list.order();
+        self.xs.clear();
+        self.xs.extend(order.iter().map(|&i| {
+            let k = 3 * i as usize;
+            [x[k], x[k + 1], x[k + 2]]
+        }));
+        self.gs.resize(n, [0.0; 3]);
+        let (pair, cut, list, xs) = (self.pot.pair(), self.cut, &self.list, &self.xs);
+        let e = rows(&mut self.gs, None, |p| {
+            row(
+                &pair,
+                &cut,
+                xs[p],
+                list.row(p).iter().map(|&q| xs[q as usize]),
+            )
+        });
+        for (p, &i) in order.iter().enumerate() {
+            grad[3 * i as usize..3 * i as usize + 3].copy_from_slice(&self.gs[p]);
+        }
+        e
+    }
+}
+
+/// Row sums of V_c over `near` (points within reach of `xp`): (Σ V_c, Σ V_c'(r) (x_p − x_q)/r).
+#[inline]
+fn row(
+    pair: &Pair,
+    cut: &Cutoff,
+    xp: [f64; 3],
+    near: impl Iterator<Item = [f64; 3]>,
+) -> (f64, [f64; 3]) {
+    let rc2 = cut.rc * cut.rc;
+    let rs2 = cut.rs * cut.rs;
+    let (mut e, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
+    for xq in near {
+        let d = [xp[0] - xq[0], xp[1] - xq[1], xp[2] - xq[2]];
+        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+        if r2 >= rc2 {
+            continue;
+        }
+        let r = r2.sqrt();
+        // Below rs the switch is 1: skip its polynomial.
+        let (v, dv) = if r2 <= rs2 {
+            pair.value_slope(r)
+        } else {
+            cut.value_slope(pair, r)
+        };
+        e += v;
+        let s = dv / r;
+        gx += s * d[0];
+        gy += s * d[1];
+        gz += s * d[2];
+    }
+    (e, [gx, gy, gz])
+}
+
+/// Runs `row_of(p)` for every position in parallel, writes the gradients to `gs` and returns
+/// half the sum of the row energies (each pair is summed from both of its rows).
+fn rows(
+    gs: &mut [[f64; 3]],
+    row_e: Option<&mut [f64]>,
+    row_of: impl Fn(usize) -> (f64, [f64; 3]) + Sync,
+) -> f64 {
+    let task = |t: usize, chunk: &mut [[f64; 3]], mut es: Option<&mut [f64]>| {
+        let mut e = NeumaierSum::default();
+        for (k, g) in chunk.iter_mut().enumerate() {
+            let (ep, gp) = row_of(t * ROWS_PER_TASK + k);
+            *g = gp;
+            e.add(ep);
+            if let Some(es) = es.as_deref_mut() {
+                es[k] = ep;
+            }
+        }
+        e.value()
+    };
+    let energies: Vec<f64> = match row_e {
+        Some(re) => gs
+            .par_chunks_mut(ROWS_PER_TASK)
+            .zip(re.par_chunks_mut(ROWS_PER_TASK))
+            .enumerate()
+            .map(|(t, (chunk, es))| task(t, chunk, Some(es)))
+            .collect(),
+        None => gs
+            .par_chunks_mut(ROWS_PER_TASK)
+            .enumerate()
+            .map(|(t, chunk)| task(t, chunk, None))
+            .collect(),
+    };
+    0.5 * energies.into_iter().sum::<NeumaierSum>().value()
+}
+
+/// E_c + tail and its gradient (radial tail included) for cutoff `rc` (a chord), from a cell
+/// grid without lists: what one-off checks at a larger rc use (memory O(N)).
+pub fn eval_direct(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> f64 {
+    eval_rows(pot, rc, x, grad).0
+}
+
+/// As [`eval_direct`], also returning each point's row energy Σ_j V_c(r_ij) + its share of
+/// the tail (rows sum to twice the energy).
+fn eval_rows(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> (f64, Vec<f64>) {
+    let n = x.len() / 3;
+    let cut = Cutoff::new(rc);
+    let grid = CellGrid::new(x, rc);
+    let pair = pot.pair();
+    let mut gs = vec![[0.0; 3]; n];
+    let mut row_e = vec![0.0; n];
+    let e = rows(&mut gs, Some(&mut row_e), |p| {
+        let mut near = Vec::with_capacity(64);
+        grid.for_each_near(p, |q, d2| {
+            if d2 < rc * rc {
+                near.push(grid.xs[q]);
+            }
+        });
+        row(&pair, &cut, grid.xs[p], near.into_iter())
+    });
+    let (te, tr) = cut.tail_integrals(pot);
+    let nf = n as f64;
+    let radial = 0.5 * (nf - 1.0) * tr;
+    let mut by_point = vec![0.0; n];
+    for (p, &i) in grid.order.iter().enumerate() {
+        let i = i as usize;
+        for k in 0..3 {
+            grad[3 * i + k] = gs[p][k] + radial * x[3 * i + k];
+        }
+        by_point[i] = row_e[p] + 0.5 * (nf - 1.0) * te;
+    }
+    (e + 0.25 * nf * (nf - 1.0) * te, by_point)
+}
+
+impl Backend for CutoffBackend {
+    fn name(&self) -> String {
+        format!(
+            "cpu-f64-cutoff (rc = {:.3} r0)",
+            self.cut.rc / default_r0(self.list.len().max(1))
+        )
+    }
+
+    fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
+        let n = x.len() / 3;
+        let e = self.truncated(x, grad);
+        let t = self.radial_tail(n);
+        for (g, p) in grad.chunks_exact_mut(3).zip(x.chunks_exact(3)) {
+            for k in 0..3 {
+                g[k] += t * p[k];
+            }
+        }
+        Ok(e + self.energy_tail(n))
+    }
+
+    fn precision(&self) -> f64 {
+        1e-14
+    }
+
+    fn potential(&self) -> Potential {
+        self.pot
+    }
+
+    fn pair_precision(&self) -> Precision {
+        Precision::F64
+    }
+}
+
+/// The cutoff path's error at sampled rows, measured against exact all-pairs rows in f64.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct SampledError {
+    /// Rows compared.
+    pub rows: usize,
+    /// max over them of |∇_t E_i − ∇_t E_i^exact|, relative to mean_i |∇E_i| (of the
+    /// cutoff gradient, which carries the radial tail).
+    pub rel_tangential: f64,
+    /// Estimated |E (tail added) − E_exact| / |E_exact| from the sampled rows' energy
+    /// errors: N/2 times their mean, plus 3 standard errors.
+    pub rel_energy: f64,
+}
+
+/// Compares the cutoff gradient `grad` (from [`Backend::energy_grad`] at `x`) with exact
+/// all-pairs rows at `rows` (O(rows·N)).
+pub fn sampled_error(b: &CutoffBackend, x: &[f64], grad: &[f64], rows: &[usize]) -> SampledError {
+    let n = x.len() / 3;
+    let pts: Vec<DVec3> = x.chunks_exact(3).map(DVec3::from_slice).collect();
+    let (pair, cut) = (b.pot.pair(), b.cut);
+    let row_tail = 0.5 * (n as f64 - 1.0) * b.tails.0;
+    let per: Vec<(f64, f64, f64)> = rows
+        .par_iter()
+        .map(|&i| {
+            let (e_exact, g_exact) = reference::row(&b.pot, &pts, i);
+            // The cutoff row's energy, by brute force over all j (independent of the lists).
+            let mut e_cut = NeumaierSum::default();
+            for (j, &xj) in pts.iter().enumerate() {
+                if j != i {
+                    let r = pts[i].distance(xj);
+                    if r < cut.rc {
+                        e_cut.add(cut.value_slope(&pair, r).0);
+                    }
+                }
+            }
+            let xi = pts[i];
+            let gi = DVec3::from_slice(&grad[3 * i..3 * i + 3]);
+            let dg = gi - g_exact;
+            let dt = dg - dg.dot(xi) * xi;
+            (dt.length(), e_cut.value() + row_tail - e_exact, e_exact)
+        })
+        .collect();
+    let mean_g = crate::sphere::mean_norm(grad).max(f64::MIN_POSITIVE);
+    let m = per.len().max(1) as f64;
+    let max_t = per.iter().map(|p| p.0).fold(0.0, f64::max);
+    let mean_de = per.iter().map(|p| p.1).sum::<f64>() / m;
+    let var = per.iter().map(|p| (p.1 - mean_de).powi(2)).sum::<f64>() / (m - 1.0).max(1.0);
+    let mean_e = per.iter().map(|p| p.2).sum::<f64>() / m;
+    SampledError {
+        rows: per.len(),
+        rel_tangential: max_t / mean_g,
+        rel_energy: (mean_de.abs() + 3.0 * (var / m).sqrt()) / mean_e.abs().max(f64::MIN_POSITIVE),
+    }
+}
+
+/// The check cutoff is this times rc: the bound compares rc with it.
+pub const CHECK_RATIO: f64 = 1.5625;
+/// The bound assumes the error at CHECK_RATIO·rc is at most half the error at rc (measured
+/// here: V3 α = 7 errors fall as ~rc^−7, 1/20 over that ratio), so error(rc) ≤
+/// |g(rc) − g(CHECK_RATIO·rc)| + ½ error(rc) ≤ 2 |difference|.
+const BOUND_FACTOR: f64 = 2.0;
+/// Where `auto` starts and how it grows rc (in units of r0).
+const AUTO_START: f64 = 4.0;
+const AUTO_GROWTH: f64 = 1.25;
+
+/// The error bound of a cutoff at one point set: the cutoff gradient and energy against the
+/// same at CHECK_RATIO·rc, over every point (not a sample).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Bound {
+    /// rc in units of r0.
+    pub rc_r0: f64,
+    /// The check cutoff, in units of r0.
+    pub check_rc_r0: f64,
+    /// Bound on max_i |∇_t E_i − ∇_t E_i^all-pairs| / mean_i |∇E_i|.
+    pub rel_tangential: f64,
+    /// Bound on |E (tail added) − E^all-pairs| / |E|.
+    pub rel_energy: f64,
+}
+
+/// The bound for cutoff chord `rc` at `x`: two evaluations without lists (rc and the check).
+pub fn bound(pot: &Potential, rc: f64, x: &[f64]) -> Bound {
+    let r0 = default_r0(x.len() / 3);
+    let at = |rc: f64| {
+        let mut g = vec![0.0; x.len()];
+        let (e, rows) = eval_rows(pot, rc, x, &mut g);
+        Eval { e, g, rows }
+    };
+    bound_between(x, &at(rc), &at(CHECK_RATIO * rc), rc / r0)
+}
+
+/// One evaluation with its row energies.
+struct Eval {
+    e: f64,
+    g: Vec<f64>,
+    rows: Vec<f64>,
+}
+
+/// f64 rounding of a gradient of k terms per row, relative to the largest |∇E_i|: both the
+/// cutoff rows and the all-pairs rows it is compared with round (random sets, whose close
+/// pairs make max |∇E_i| ≫ mean, show it).
+const ROUNDING: f64 = 16.0 * f64::EPSILON;
+
+fn bound_between(x: &[f64], a: &Eval, b: &Eval, rc_r0: f64) -> Bound {
+    let n = x.len() / 3;
+    let max_t = x
+        .par_chunks_exact(3)
+        .zip(a.g.par_chunks_exact(3).zip(b.g.par_chunks_exact(3)))
+        .map(|(p, (u, v))| {
+            let (p, d) = (
+                DVec3::from_slice(p),
+                DVec3::from_slice(u) - DVec3::from_slice(v),
+            );
+            (d - d.dot(p) * p).length()
+        })
+        .reduce(|| 0.0, f64::max);
+    let mean = crate::sphere::mean_norm(&a.g).max(f64::MIN_POSITIVE);
+    let max_g = crate::sphere::max_norm(&a.g);
+    // Row by row, without the cancellation between rows: the energy errors change sign
+    // as rc grows, so the total's difference alone can understate them.
+    let rows_diff: f64 = a
+        .rows
+        .par_iter()
+        .zip(&b.rows)
+        .map(|(u, v)| (u - v).abs())
+        .sum::<f64>();
+    let e = a.e.abs().max(f64::MIN_POSITIVE);
+    Bound {
+        rc_r0,
+        check_rc_r0: CHECK_RATIO * rc_r0,
+        rel_tangential: BOUND_FACTOR * max_t / mean + ROUNDING * (n as f64).sqrt() * max_g / mean,
+        rel_energy: BOUND_FACTOR * 0.5 * rows_diff / e + ROUNDING * (n as f64).sqrt(),
+    }
+}
+
+/// Whether a potential is long-ranged: V1 (Coulomb, Riesz) with α ≤ 3. Its far field grows
+/// with N (the tail ∫ r^(1−α) dr does not converge as N → ∞ at fixed rc/r0), so no small rc
+/// serves it: `auto` sums all pairs.
+pub fn long_range(pot: &Potential) -> bool {
+    pot.beta() == 0.0 && pot.alpha <= 3.0
+}
+
+/// What `--cutoff auto` chose.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case", tag = "mode")]
+pub enum Choice {
+    /// All pairs, and why.
+    AllPairs { reason: String },
+    /// Pairs within rc, with the bound met at the start.
+    Cutoff { bound: Bound },
+}
+
+/// The smallest rc on the grid 4·1.25^k r0 whose bound at `x` (the start) is ≤ `tol` on the
+/// relative tangential gradient; all pairs for long-range potentials or where no rc short
+/// of the sphere's diameter meets `tol`. Costs a few cutoff evaluations (no lists, O(N)
+/// memory).
+pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
+    if !(tol.is_finite() && tol > 0.0) {
+        return Err(CutoffError::Tol(tol).into());
+    }
+    if long_range(pot) {
+        return Ok(Choice::AllPairs {
+            reason: format!(
+                "{pot} is long-ranged (α ≤ 3 without an exponential): its far field does not \
+                 fall off fast enough for a cutoff"
+            ),
+        });
+    }
+    let n = x.len() / 3;
+    let r0 = default_r0(n);
+    let eval = |rc_r0: f64| {
+        let mut g = vec![0.0; x.len()];
+        let (e, rows) = eval_rows(pot, rc_r0 * r0, x, &mut g);
+        Eval { e, g, rows }
+    };
+    // rc_k and rc_{k+2} = 1.5625 rc_k: each evaluation serves as a check two steps back.
+    debug_assert!((AUTO_GROWTH * AUTO_GROWTH - CHECK_RATIO).abs() < 1e-12);
+    let mut k_rc = [AUTO_START, AUTO_START * AUTO_GROWTH];
+    let mut evals = [eval(k_rc[0]), eval(k_rc[1])];
+    loop {
+        let next = k_rc[1] * AUTO_GROWTH;
+        if next * r0 >= 2.0 {
+            return Ok(Choice::AllPairs {
+                reason: format!(
+                    "no cutoff below the sphere's diameter meets the tolerance {tol:.1e} \
+                     (at rc = {:.2} r0)",
+                    k_rc[0]
+                ),
+            });
+        }
+        let e_next = eval(next);
+        let b = bound_between(x, &evals[0], &e_next, k_rc[0]);
+        if b.rel_tangential <= tol {
+            return Ok(Choice::Cutoff { bound: b });
+        }
+        let [_, second] = evals;
+        evals = [second, e_next];
+        k_rc = [k_rc[1], next];
+    }
+}
