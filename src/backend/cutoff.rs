@@ -14,7 +14,7 @@ use super::neighbours::{CellGrid, NeighbourList};
 use super::reference;
 use super::{Backend, Precision};
 use crate::error::{CutoffError, Result};
-use crate::potential::{default_r0, Cutoff, Pair, Potential};
+use crate::potential::{Cutoff, Pair, Potential};
 use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -42,7 +42,7 @@ impl CutoffBackend {
     /// Pairs closer than `rc` (a chord, > 0) with Verlet lists of skin `skin` (a chord, ≥ 0).
     pub fn new(pot: Potential, rc: f64, skin: f64) -> Result<CutoffBackend> {
         if !(rc.is_finite() && rc > 0.0) {
-            return Err(CutoffError::Rc(rc).into());
+            return Err(CutoffError::Rc(rc / pot.r0).into());
         }
         if !(skin.is_finite() && skin >= 0.0) {
             return Err(CutoffError::Skin(skin).into());
@@ -58,10 +58,13 @@ impl CutoffBackend {
         })
     }
 
-    /// With rc given in units of the spacing r0 = √(16η/N) and the default skin.
+    /// With rc (and the default skin) in units of the potential's r0 (√(16η/N) unless given).
     pub fn with_rc_units(pot: Potential, rc_r0: f64, n: usize) -> Result<CutoffBackend> {
-        let r0 = default_r0(n.max(1));
-        CutoffBackend::new(pot, rc_r0 * r0, DEFAULT_SKIN * r0)
+        if !(rc_r0.is_finite() && rc_r0 > 0.0) {
+            return Err(CutoffError::Rc(rc_r0).into());
+        }
+        let _ = n;
+        CutoffBackend::new(pot, rc_r0 * pot.r0, DEFAULT_SKIN * pot.r0)
     }
 
     pub fn cutoff(&self) -> Cutoff {
@@ -70,6 +73,11 @@ impl CutoffBackend {
 
     pub fn list(&self) -> &NeighbourList {
         &self.list
+    }
+
+    /// The lists, to rebuild them by hand (benchmarks time the build alone).
+    pub fn list_mut(&mut self) -> &mut NeighbourList {
+        &mut self.list
     }
 
     /// The continuum energy of the pairs left out, for N points: N(N−1)/4 ∫ (V − V_c) r dr.
@@ -94,20 +102,129 @@ impl CutoffBackend {
             let k = 3 * i as usize;
             [x[k], x[k + 1], x[k + 2]]
         }));
-        self.gs.resize(n, [0.0; 3]);
-        let (pair, cut, list, xs) = (self.pot.pair(), self.cut, &self.list, &self.xs);
-        let e = rows(&mut self.gs, None, |p| {
-            row(
-                &pair,
-                &cut,
-                xs[p],
-                list.row(p).iter().map(|&q| xs[q as usize]),
-            )
+        let (f, list, xs) = (FastPair::new(&self.pot, self.cut), &self.list, &self.xs);
+        // Each pair once: every thread takes a contiguous range of rows with about equal
+        // pair counts and scatters into its own gradient buffer (memory threads × N).
+        let threads = rayon::current_num_threads().max(1);
+        let total = list.entries().max(1);
+        let mut bounds = vec![0usize];
+        let mut acc = 0usize;
+        for p in 0..n {
+            acc += list.row(p).len() + 1;
+            if acc * threads >= (bounds.len()) * (total + n) && bounds.len() < threads {
+                bounds.push(p + 1);
+            }
+        }
+        bounds.push(n);
+        bounds.dedup();
+        let parts: Vec<(f64, Vec<[f64; 3]>)> = bounds
+            .par_windows(2)
+            .map(|w| {
+                let mut g = vec![[0.0f64; 3]; n];
+                let mut e = NeumaierSum::default();
+                for p in w[0]..w[1] {
+                    let xp = xs[p];
+                    let (mut ep, mut gp) = (0.0, [0.0f64; 3]);
+                    for &q in list.row(p) {
+                        let q = q as usize;
+                        let xq = xs[q];
+                        let d = [xp[0] - xq[0], xp[1] - xq[1], xp[2] - xq[2]];
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if let Some((v, s)) = f.eval(r2) {
+                            ep += v;
+                            for k in 0..3 {
+                                gp[k] += s * d[k];
+                                g[q][k] -= s * d[k];
+                            }
+                        }
+                    }
+                    for k in 0..3 {
+                        g[p][k] += gp[k];
+                    }
+                    e.add(ep);
+                }
+                (e.value(), g)
+            })
+            .collect();
+        let gs = &mut self.gs;
+        gs.resize(n, [0.0; 3]);
+        gs.par_iter_mut().enumerate().for_each(|(p, out)| {
+            *out = [0.0; 3];
+            for (_, g) in &parts {
+                for k in 0..3 {
+                    out[k] += g[p][k];
+                }
+            }
         });
         for (p, &i) in order.iter().enumerate() {
-            grad[3 * i as usize..3 * i as usize + 3].copy_from_slice(&self.gs[p]);
+            grad[3 * i as usize..3 * i as usize + 3].copy_from_slice(&gs[p]);
         }
-        e
+        parts.iter().map(|p| p.0).sum::<NeumaierSum>().value()
+    }
+}
+
+/// V_c and V_c'(r)/r from r², with integer powers of 1/r² multiplied out (r^−7 = (1/r²)³/r)
+/// instead of `powi`'s loop: what the lists' kernel evaluates per pair. The switch is
+/// skipped below rs, where it is 1.
+struct FastPair {
+    c: f64,
+    alpha: f64,
+    beta: f64,
+    /// α = 2·half + odd when α is an integer ≤ 64.
+    int: Option<(u32, bool)>,
+    cut: Cutoff,
+    rc2: f64,
+    rs2: f64,
+}
+
+impl FastPair {
+    fn new(pot: &Potential, cut: Cutoff) -> FastPair {
+        let a = pot.alpha;
+        let int = (a.fract() == 0.0 && a <= 64.0).then(|| ((a as u32) / 2, (a as u32) % 2 == 1));
+        // c from the reference: V(1) = c·e^(−β).
+        let beta = pot.beta();
+        FastPair {
+            c: pot.value(1.0) * beta.exp(),
+            alpha: a,
+            beta,
+            int,
+            cut,
+            rc2: cut.rc * cut.rc,
+            rs2: cut.rs * cut.rs,
+        }
+    }
+
+    /// (V_c, V_c'/r) at r², or None from rc on.
+    #[inline(always)]
+    fn eval(&self, r2: f64) -> Option<(f64, f64)> {
+        if r2 >= self.rc2 {
+            return None;
+        }
+        let r = r2.sqrt();
+        let inv_r = 1.0 / r;
+        let inv2 = inv_r * inv_r;
+        let p = match self.int {
+            Some((half, odd)) => {
+                let mut p = if odd { inv_r } else { 1.0 };
+                for _ in 0..half {
+                    p *= inv2;
+                }
+                p
+            }
+            None => r.powf(-self.alpha),
+        };
+        let mut v = self.c * p;
+        if self.beta != 0.0 {
+            v *= (-self.beta * r).exp();
+        }
+        // V'/r = −V (α/r + β)/r
+        let mut s = -v * (self.alpha * inv2 + self.beta * inv_r);
+        if r2 > self.rs2 {
+            let (w, dw) = self.cut.switch(r);
+            s = s * w + v * dw * inv_r;
+            v *= w;
+        }
+        Some((v, s))
     }
 }
 
@@ -219,10 +336,7 @@ fn eval_rows(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> (f64, Vec
 
 impl Backend for CutoffBackend {
     fn name(&self) -> String {
-        format!(
-            "cpu-f64-cutoff (rc = {:.3} r0)",
-            self.cut.rc / default_r0(self.list.len().max(1))
-        )
+        format!("cpu-f64-cutoff (rc = {:.3} r0)", self.cut.rc / self.pot.r0)
     }
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
@@ -330,7 +444,7 @@ pub struct Bound {
 
 /// The bound for cutoff chord `rc` at `x`: two evaluations without lists (rc and the check).
 pub fn bound(pot: &Potential, rc: f64, x: &[f64]) -> Bound {
-    let r0 = default_r0(x.len() / 3);
+    let r0 = pot.r0;
     let at = |rc: f64| {
         let mut g = vec![0.0; x.len()];
         let (e, rows) = eval_rows(pot, rc, x, &mut g);
@@ -416,8 +530,7 @@ pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
             ),
         });
     }
-    let n = x.len() / 3;
-    let r0 = default_r0(n);
+    let r0 = pot.r0;
     let eval = |rc_r0: f64| {
         let mut g = vec![0.0; x.len()];
         let (e, rows) = eval_rows(pot, rc_r0 * r0, x, &mut g);
@@ -446,5 +559,64 @@ pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
         let [_, second] = evals;
         evals = [second, e_next];
         k_rc = [k_rc[1], next];
+    }
+}
+
+/// `--cutoff`: none (all pairs), auto (the smallest rc whose bound meets the tolerance) or
+/// rc in units of r0.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    None,
+    Auto,
+    /// rc / r0
+    Rc(f64),
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Mode, String> {
+        match s {
+            "none" => Ok(Mode::None),
+            "auto" => Ok(Mode::Auto),
+            _ => match s.parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 => Ok(Mode::Rc(v)),
+                _ => Err(format!(
+                    "expected auto, none or a number > 0 (rc in units of r0), got `{s}`"
+                )),
+            },
+        }
+    }
+}
+
+/// What a [`Mode`] comes to for one start.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "kebab-case", tag = "mode")]
+pub enum Resolved {
+    /// All pairs; `reason` says why where `auto` decided it.
+    AllPairs { reason: Option<String> },
+    /// Pairs within rc = rc_r0·r0; the bound at the start.
+    Cutoff { rc_r0: f64, start: Bound },
+}
+
+/// Resolves `mode` at the start `x` (flat, 3N) for tolerance `tol` on the relative
+/// tangential gradient error.
+pub fn resolve(mode: Mode, pot: &Potential, x: &[f64], tol: f64) -> Result<Resolved> {
+    let r0 = pot.r0;
+    match mode {
+        Mode::None => Ok(Resolved::AllPairs { reason: None }),
+        Mode::Rc(rc) if !(rc.is_finite() && rc > 0.0) => Err(CutoffError::Rc(rc).into()),
+        Mode::Rc(rc) => Ok(Resolved::Cutoff {
+            rc_r0: rc,
+            start: bound(pot, rc * r0, x),
+        }),
+        Mode::Auto => Ok(match choose(pot, x, tol)? {
+            Choice::AllPairs { reason } => Resolved::AllPairs {
+                reason: Some(reason),
+            },
+            Choice::Cutoff { bound } => Resolved::Cutoff {
+                rc_r0: bound.rc_r0,
+                start: bound,
+            },
+        }),
     }
 }

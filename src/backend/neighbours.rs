@@ -6,8 +6,8 @@
 //!
 //! The points are kept in cell order (`order`): a row's neighbours sit in a few runs of
 //! consecutive positions, so the kernels gather from cache instead of all of memory. Rows
-//! are full (each pair appears in both rows), so rows are independent and a kernel runs them
-//! in parallel without write conflicts.
+//! are half lists: row p holds the positions q > p within r_list, so each pair is stored and
+//! evaluated once (half the memory and the pair terms of full rows).
 
 use rayon::prelude::*;
 
@@ -109,7 +109,7 @@ impl NeighbourList {
                 for p in rows {
                     let before = out.len();
                     grid.for_each_near(p, |q, d2| {
-                        if d2 < rl2 {
+                        if q > p && d2 < rl2 {
                             out.push(q as u32);
                         }
                     });
@@ -158,23 +158,30 @@ impl NeighbourList {
         &self.rank
     }
 
-    /// The positions within r_list of position p (at the last build), ascending.
+    /// The positions q > p within r_list of position p (at the last build), ascending.
     pub fn row(&self, p: usize) -> &[u32] {
         &self.nbrs[self.offsets[p]..self.offsets[p + 1]]
     }
 
-    /// The points within r_list of point i at the last build, as point indices, ascending.
+    /// The points within r_list of point i at the last build, as point indices, ascending
+    /// (its own row and every row that holds it: O(entries), for tests).
     pub fn neighbours_of(&self, i: usize) -> Vec<usize> {
+        let p = self.rank[i] as usize;
         let mut v: Vec<usize> = self
-            .row(self.rank[i] as usize)
+            .row(p)
             .iter()
             .map(|&q| self.order[q as usize] as usize)
             .collect();
+        for o in 0..p {
+            if self.row(o).binary_search(&(p as u32)).is_ok() {
+                v.push(self.order[o] as usize);
+            }
+        }
         v.sort_unstable();
         v
     }
 
-    /// Entries of all rows (each pair twice).
+    /// Pairs in the lists (each once).
     pub fn entries(&self) -> usize {
         self.nbrs.len()
     }

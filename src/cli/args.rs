@@ -5,7 +5,7 @@ use clap::Args;
 use std::path::Path;
 use std::time::Duration;
 use unisphere::backend::{self, gpu::GpuOptions, Backend, BackendKind};
-use unisphere::error::{Error, GpuError, PotentialError, Setting};
+use unisphere::error::{CutoffError, Error, GpuError, PotentialError, Setting};
 use unisphere::potential::{Kind, Potential};
 use unisphere::PointSet;
 
@@ -57,6 +57,28 @@ impl BackendArgs {
     pub fn build(&self, pot: Potential) -> anyhow::Result<Box<dyn Backend>> {
         self.adapter.build(self.backend, pot)
     }
+}
+
+/// --cutoff, --cutoff-tol.
+#[derive(Args, Debug, Clone)]
+pub struct CutoffArgs {
+    /// Sum only the pairs closer than rc (Verlet neighbour lists, O(N·k) per evaluation, f64
+    /// on the CPU): auto picks the smallest rc whose error bound on the relative tangential
+    /// gradient is ≤ --cutoff-tol (all pairs for long-range potentials: α ≤ 3 without an
+    /// exponential); RC is rc in units of r0; none sums all pairs. Energies get the
+    /// continuum tail of the pairs left out.
+    #[arg(
+        long,
+        default_value = "none",
+        value_name = "auto|none|RC",
+        allow_negative_numbers = true,
+        global = true
+    )]
+    pub cutoff: unisphere::backend::cutoff::Mode,
+    /// What --cutoff auto allows for the relative tangential-gradient error [default:
+    /// gtol/10, or 1e-7 in measure].
+    #[arg(long, value_name = "TOL", global = true)]
+    pub cutoff_tol: Option<f64>,
 }
 
 /// --adapter.
@@ -146,6 +168,13 @@ pub fn explain(e: Error) -> anyhow::Error {
             format!("UNISPHERE_GPU_WG = {wg} must be in 1..=256 and within the device's workgroup limit")
         }
         Error::Gpu(g) => g.to_string().replace("the cpu backend", "--backend cpu"),
+        Error::Cutoff(c) => match c {
+            CutoffError::Rc(v) => {
+                format!("--cutoff must be auto, none or a number > 0 (rc in units of r0), got {v}")
+            }
+            CutoffError::Tol(v) => format!("--cutoff-tol must be a finite number > 0, got {v}"),
+            CutoffError::Skin(_) => c.to_string(),
+        },
         _ => return e.into(),
     };
     anyhow::anyhow!(msg)

@@ -1,13 +1,15 @@
 //! `optimize` (points from a file) and `run` (generate, then optimize).
 
-use super::args::{read_points, BackendArgs, Explain, PotentialArgs};
+use super::args::{read_points, BackendArgs, CutoffArgs, Explain, PotentialArgs};
 use super::generate::Generator;
 use super::progress::Bar;
 use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
+use unisphere::backend::cutoff::{self, CutoffBackend, Mode, Resolved};
+use unisphere::backend::{Backend, BackendKind};
 use unisphere::optimize::{self, Method, Options, StopReason};
-use unisphere::report::{self, RunSummary};
+use unisphere::report::{self, CutoffRun, RunSummary};
 use unisphere::PointSet;
 
 #[derive(Args, Debug, Clone)]
@@ -16,6 +18,8 @@ pub struct OptimizeOptions {
     pub potential: PotentialArgs,
     #[command(flatten)]
     pub backend: BackendArgs,
+    #[command(flatten)]
+    pub cutoff: CutoffArgs,
     /// lbfgs (default) reaches the minima in far fewer evaluations; gd is the paper's
     /// projected gradient descent.
     #[arg(long, value_enum, default_value_t = Method::Lbfgs, global = true)]
@@ -99,7 +103,39 @@ fn optimize_and_report(
     output: Option<&Path>,
 ) -> anyhow::Result<()> {
     let pot = o.potential.build(start.len())?;
-    let mut b = o.backend.build(pot)?;
+    let tol = o.cutoff.cutoff_tol.unwrap_or(o.gtol / 10.0);
+    let resolved = cutoff::resolve(o.cutoff.cutoff, &pot, &start.to_flat(), tol).explained()?;
+    let mut cut = match &resolved {
+        Resolved::Cutoff {
+            rc_r0,
+            start: bound,
+        } => {
+            anyhow::ensure!(
+                o.backend.backend == BackendKind::Auto,
+                "--cutoff runs on the CPU in f64 (cpu-f64-cutoff); drop --backend {} or use \
+                 --cutoff none",
+                o.backend.backend.name()
+            );
+            anyhow::ensure!(
+                !(o.hessian || o.escape),
+                "--hessian and --escape sum all pairs (O(N²)); use them with --cutoff none"
+            );
+            Some((
+                CutoffBackend::with_rc_units(pot, *rc_r0, start.len()).explained()?,
+                *bound,
+                *rc_r0,
+            ))
+        }
+        Resolved::AllPairs { .. } => None,
+    };
+    let mut all_pairs;
+    let b: &mut dyn Backend = match cut.as_mut() {
+        Some((c, _, _)) => c,
+        None => {
+            all_pairs = o.backend.build(pot)?;
+            all_pairs.as_mut()
+        }
+    };
     let opts = Options {
         method: o.method,
         max_steps: o.max_steps,
@@ -111,17 +147,44 @@ fn optimize_and_report(
         escapes: if o.escape { MAX_ESCAPES } else { 0 },
     };
     let mut bar = Bar::new(!o.quiet, o.max_steps);
-    let out = optimize::optimize_observed(start, b.as_mut(), &opts, &mut bar).explained()?;
+    let out = optimize::optimize_observed(start, b, &opts, &mut bar).explained()?;
     drop(bar);
-    let summary = RunSummary::new(
-        what,
-        start,
-        &pot,
-        o.method,
-        b.name(),
-        (o.gtol, o.restarts),
-        &out,
-    );
+    let name = b.name();
+    let mut summary = match &cut {
+        Some((c, bound, rc_r0)) => RunSummary::with_cutoff(
+            what,
+            start,
+            &pot,
+            o.method,
+            name,
+            (o.gtol, o.restarts),
+            &out,
+            &CutoffRun {
+                rc_r0: *rc_r0,
+                auto: o.cutoff.cutoff == Mode::Auto,
+                tol: (o.cutoff.cutoff == Mode::Auto).then_some(tol),
+                start: *bound,
+                neighbours: 2.0 * c.list().entries() as f64 / start.len() as f64,
+                list_builds: c.list().builds(),
+            },
+        ),
+        None => RunSummary::new(
+            what,
+            start,
+            &pot,
+            o.method,
+            name,
+            (o.gtol, o.restarts),
+            &out,
+        ),
+    };
+    if let Resolved::AllPairs {
+        reason: Some(reason),
+    } = &resolved
+    {
+        eprintln!("note: --cutoff auto sums all pairs: {reason}");
+        summary.all_pairs_reason = Some(reason.clone());
+    }
     if let Some(path) = &o.trace {
         optimize::write_trace(path, &out.trace).explained()?;
     }

@@ -4,7 +4,7 @@
 mod summary;
 mod table;
 
-pub use summary::RunSummary;
+pub use summary::{CutoffRun, CutoffSummary, RunSummary};
 pub use table::{key_values, Table};
 
 /// Pretty JSON of any report (the `--json` output of every command).

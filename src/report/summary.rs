@@ -1,5 +1,6 @@
 //! The summary of one optimization (`optimize`, `run`), verified in f64.
 
+use crate::backend::cutoff::{self, Bound};
 use crate::measure::energy::energy_and_min_distance;
 use crate::optimize::hessian::HessianReport;
 use crate::optimize::{Method, Outcome, Phase, StopReason};
@@ -37,6 +38,46 @@ pub struct RunSummary {
     pub hessian: Option<HessianReport>,
     /// Saddles escaped from (with --escape).
     pub escapes: usize,
+    /// The cutoff (--cutoff): rc, neighbours and error bounds; absent for all pairs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cutoff: Option<CutoffSummary>,
+    /// Why all pairs were summed where --cutoff auto was asked for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub all_pairs_reason: Option<String>,
+}
+
+/// A cutoff run's parameters and bounds. `energy` and `energy_start` of the summary are
+/// then cutoff energies with the continuum tail added, within `end.rel_energy` (relative).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct CutoffSummary {
+    /// rc in units of r0, and as a chord.
+    pub rc_r0: f64,
+    pub rc: f64,
+    /// Whether `auto` chose rc.
+    pub auto: bool,
+    /// The tolerance on the relative tangential gradient error (auto).
+    pub tol: Option<f64>,
+    /// Mean neighbours per point within rc + skin (the lists' length), and list builds.
+    pub neighbours: f64,
+    pub list_builds: usize,
+    /// The continuum energy of the pairs left out, added to the energies.
+    pub energy_tail: f64,
+    /// The bounds at the start and at the result.
+    pub start: Bound,
+    pub end: Bound,
+    /// The relative gradient reached is that of the cutoff energy: the all-pairs one is
+    /// within grad ± end.rel_tangential.
+    pub grad_all_pairs_max: f64,
+}
+
+/// What the summary needs from a cutoff run.
+pub struct CutoffRun {
+    pub rc_r0: f64,
+    pub auto: bool,
+    pub tol: Option<f64>,
+    pub start: Bound,
+    pub neighbours: f64,
+    pub list_builds: usize,
 }
 
 impl RunSummary {
@@ -76,6 +117,94 @@ impl RunSummary {
             phases: out.phases.clone(),
             hessian: out.hessian.clone(),
             escapes: out.escapes,
+            cutoff: None,
+            all_pairs_reason: None,
+        }
+    }
+
+    /// As [`new`](Self::new) for a cutoff run: the energies are cutoff energies with the
+    /// continuum tail (O(N·k), no all-pairs sum), the bound is evaluated again at the result,
+    /// and the minimum distance comes from the cell-grid search.
+    pub fn with_cutoff(
+        what: &str,
+        start: &PointSet,
+        pot: &Potential,
+        method: Method,
+        backend: String,
+        (gtol, restarts): (f64, usize),
+        out: &Outcome,
+        c: &CutoffRun,
+    ) -> RunSummary {
+        let clock = std::time::Instant::now();
+        let n = start.len();
+        let rc = c.rc_r0 * pot.r0;
+        let energy_of = |set: &PointSet| {
+            let x = set.to_flat();
+            let mut g = vec![0.0; x.len()];
+            cutoff::eval_direct(pot, rc, &x, &mut g)
+        };
+        let energy_start = energy_of(start);
+        let energy = energy_of(&out.points);
+        let end = cutoff::bound(pot, rc, &out.points.to_flat());
+        let min_distance = crate::measure::distances::smallest_pairs(&out.points.points, 1)
+            .first()
+            .map_or(f64::NAN, |p| p.0);
+        let (te, _) = crate::potential::Cutoff::new(rc).tail_integrals(pot);
+        let nf = n as f64;
+        let mut s = RunSummary::new_parts(what, start, pot, method, backend, (gtol, restarts), out);
+        s.energy = energy;
+        s.energy_start = energy_start;
+        s.min_distance = min_distance;
+        s.cutoff = Some(CutoffSummary {
+            rc_r0: c.rc_r0,
+            rc,
+            auto: c.auto,
+            tol: c.tol,
+            neighbours: c.neighbours,
+            list_builds: c.list_builds,
+            energy_tail: 0.25 * nf * (nf - 1.0) * te,
+            start: c.start,
+            end,
+            grad_all_pairs_max: out.grad + end.rel_tangential,
+        });
+        s.seconds = out.seconds + clock.elapsed().as_secs_f64();
+        s
+    }
+
+    /// The fields that need no energy sum (filled by the callers).
+    fn new_parts(
+        what: &str,
+        start: &PointSet,
+        pot: &Potential,
+        method: Method,
+        backend: String,
+        (gtol, restarts): (f64, usize),
+        out: &Outcome,
+    ) -> RunSummary {
+        RunSummary {
+            start: what.to_string(),
+            n: start.len(),
+            potential: pot.kind,
+            alpha: pot.alpha,
+            r0: pot.r0,
+            method,
+            backend,
+            energy: f64::NAN,
+            energy_backend: out.energy,
+            energy_start: f64::NAN,
+            min_distance: f64::NAN,
+            grad: out.grad,
+            gtol,
+            steps: out.steps,
+            evaluations: out.evaluations,
+            stop: out.reason,
+            seconds: out.seconds,
+            restarts,
+            phases: out.phases.clone(),
+            hessian: out.hessian.clone(),
+            escapes: out.escapes,
+            cutoff: None,
+            all_pairs_reason: None,
         }
     }
 
@@ -92,7 +221,14 @@ impl RunSummary {
                 "method / backend",
                 format!("{:?} on {}", self.method, self.backend).to_lowercase(),
             ),
-            ("energy (f64)", format!("{:.12e}", self.energy)),
+            (
+                if self.cutoff.is_some() {
+                    "energy (f64, cutoff + tail)"
+                } else {
+                    "energy (f64)"
+                },
+                format!("{:.12e}", self.energy),
+            ),
             ("energy at start", format!("{:.12e}", self.energy_start)),
             ("min distance", format!("{:.12}", self.min_distance)),
             (
@@ -107,6 +243,29 @@ impl RunSummary {
             ("stopped", self.stop.to_string()),
             ("time", format!("{:.3} s", self.seconds)),
         ];
+        if let Some(c) = &self.cutoff {
+            rows.push((
+                "cutoff",
+                format!(
+                    "rc = {:.3} r0{}, {:.0} neighbours per point (rc + skin), {} list builds",
+                    c.rc_r0,
+                    if c.auto { " (auto)" } else { "" },
+                    c.neighbours,
+                    c.list_builds
+                ),
+            ));
+            rows.push((
+                "  error bounds",
+                format!(
+                    "rel. tangential gradient ≤ {:.1e}, rel. energy ≤ {:.1e} (start: {:.1e}, {:.1e})",
+                    c.end.rel_tangential, c.end.rel_energy, c.start.rel_tangential, c.start.rel_energy
+                ),
+            ));
+            rows.push(("  energy tail", format!("{:.6e} (added)", c.energy_tail)));
+        }
+        if let Some(r) = &self.all_pairs_reason {
+            rows.push(("cutoff", format!("none: all pairs ({r})")));
+        }
         if let Some(h) = &self.hessian {
             rows.push(("Hessian", h.describe()));
             rows.push(("escapes", self.escapes.to_string()));

@@ -1,0 +1,359 @@
+//! The cutoff path: neighbour lists ≡ brute force (seams and poles included), the rebuild
+//! trigger, the tails ≡ their expectation over uniform random points, the cutoff energy and
+//! gradient ≡ all-pairs f64 within the stated bounds, and minima with --cutoff auto ≡
+//! all-pairs minima.
+
+mod common;
+
+use common::{first_peak_std_over_mean, run, stderr, stdout};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use unisphere::backend::cutoff::{self, Choice, CutoffBackend};
+use unisphere::backend::neighbours::NeighbourList;
+use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::generate;
+use unisphere::measure::energy::energy_and_min_distance;
+use unisphere::optimize::{optimize, Options, StopReason};
+use unisphere::potential::{Cutoff, Kind, Potential};
+use unisphere::sphere::{mean_norm, project_tangent};
+use unisphere::PointSet;
+
+fn brute_neighbours(x: &[DVec3], i: usize, r: f64) -> Vec<usize> {
+    (0..x.len())
+        .filter(|&j| j != i && x[i].distance_squared(x[j]) < r * r)
+        .collect()
+}
+
+/// Random points plus points exactly on cell boundaries (the grid's seams), on and around
+/// both poles and on the coordinate great circles.
+fn awkward_points(n_random: usize, h: f64, seed: u64) -> Vec<DVec3> {
+    let mut pts = generate::random(n_random, seed).unwrap().points;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    for pole in [1.0, -1.0] {
+        pts.push(DVec3::new(0.0, 0.0, pole));
+        for _ in 0..40 {
+            let (a, b) = (rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05));
+            pts.push(DVec3::new(a, b, pole).normalize());
+        }
+    }
+    // Coordinates at multiples of the cell side, with a partner just across.
+    let m = (2.0 / h).floor() as i64;
+    for k in 0..=m {
+        let c = -1.0 + k as f64 * (2.0 / m as f64);
+        if c.abs() >= 1.0 {
+            continue;
+        }
+        let s = (1.0 - c * c).sqrt();
+        for eps in [0.0, 1e-12, -1e-12] {
+            pts.push(DVec3::new(c + eps, s, 0.0).normalize());
+            pts.push(DVec3::new(0.0, c + eps, -s).normalize());
+            pts.push(DVec3::new(s * 0.6, s * 0.8, c + eps).normalize());
+        }
+    }
+    pts
+}
+
+fn flat(p: &[DVec3]) -> Vec<f64> {
+    p.iter().flat_map(|v| v.to_array()).collect()
+}
+
+#[test]
+fn lists_find_every_pair_within_rc_plus_skin() {
+    for (rc, skin, seed) in [(0.05, 0.01, 1), (0.2, 0.0, 2), (0.7, 0.1, 3), (1.5, 0.2, 4)] {
+        let pts = awkward_points(1500, rc + skin, seed);
+        let x = flat(&pts);
+        let mut l = NeighbourList::new(rc, skin);
+        assert!(l.update(&x));
+        let mut entries = 0;
+        for i in 0..pts.len() {
+            let want = brute_neighbours(&pts, i, rc + skin);
+            entries += want.len();
+            assert_eq!(
+                l.neighbours_of(i),
+                want,
+                "rc {rc} skin {skin}: point {i} {:?}",
+                pts[i]
+            );
+        }
+        assert_eq!(2 * l.entries(), entries, "each pair once");
+    }
+}
+
+#[test]
+fn lists_rebuild_only_when_a_point_moves_past_half_the_skin() {
+    let (rc, skin) = (0.1, 0.02);
+    let pts = generate::random(3000, 7).unwrap().points;
+    let mut x = flat(&pts);
+    let mut l = NeighbourList::new(rc, skin);
+    assert!(l.update(&x));
+    assert!(!l.update(&x), "unchanged points need no rebuild");
+    // Every point moves by just under skin/2 in a random tangent direction: no rebuild, and
+    // the kept lists still hold every pair now within rc.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+    let moved: Vec<DVec3> = pts
+        .iter()
+        .map(|&p| {
+            let t = p
+                .cross(DVec3::new(rng.random(), rng.random(), rng.random()))
+                .normalize();
+            // A chord of 0.49·skin after normalization (the tangent step a·t moves it by
+            // 2 sin(atan(a)/2) < a).
+            (p + 0.49 * skin * t).normalize()
+        })
+        .collect();
+    for (p, q) in moved.iter().zip(&pts) {
+        assert!(p.distance(*q) <= 0.5 * skin);
+    }
+    x = flat(&moved);
+    assert!(!l.update(&x), "moves ≤ skin/2 keep the lists");
+    assert_eq!(l.builds(), 1);
+    for i in 0..moved.len() {
+        let kept = l.neighbours_of(i);
+        for j in brute_neighbours(&moved, i, rc) {
+            assert!(kept.binary_search(&j).is_ok(), "pair ({i}, {j}) lost");
+        }
+    }
+    // One point past skin/2 forces a rebuild.
+    let mut far = moved.clone();
+    let t = far[5].any_orthonormal_vector();
+    far[5] = (pts[5] + 0.52 * skin * t).normalize();
+    assert!(pts[5].distance(far[5]) > 0.5 * skin);
+    assert!(l.update(&flat(&far)));
+    assert_eq!(l.builds(), 2);
+}
+
+/// The lists' backend, the list-free evaluation and a brute-force O(N²) sum of the same
+/// truncated potential agree, and the gradient is that of the energy (central differences).
+#[test]
+fn cutoff_backend_equals_brute_force_truncation_and_its_own_finite_differences() {
+    let set = generate::random(2000, 11).unwrap();
+    let x = set.to_flat();
+    let pot = Potential::new(Kind::V4, Some(6.0), None, set.len()).unwrap();
+    let mut b = CutoffBackend::with_rc_units(pot, 5.0, set.len()).unwrap();
+    let mut g = vec![0.0; x.len()];
+    let e = b.energy_grad(&x, &mut g).unwrap();
+    let cut = b.cutoff();
+    let pair = pot.pair();
+    let (mut e_bf, mut g_bf) = (0.0, vec![DVec3::ZERO; set.len()]);
+    let p = &set.points;
+    for i in 0..p.len() {
+        for j in 0..p.len() {
+            let r = p[i].distance(p[j]);
+            if i != j && r < cut.rc {
+                let (v, dv) = cut.value_slope(&pair, r);
+                if i < j {
+                    e_bf += v;
+                }
+                g_bf[i] += dv / r * (p[i] - p[j]);
+            }
+        }
+    }
+    let n = set.len();
+    let e_bf = e_bf + b.energy_tail(n);
+    for (gi, xi) in g_bf.iter_mut().zip(p) {
+        *gi += b.radial_tail(n) * *xi;
+    }
+    assert!((e - e_bf).abs() <= 1e-13 * e_bf.abs(), "{e} vs {e_bf}");
+    let gmax = g_bf.iter().map(|v| v.length()).fold(0.0, f64::max);
+    for i in 0..n {
+        let d = (DVec3::from_slice(&g[3 * i..3 * i + 3]) - g_bf[i]).length();
+        assert!(d <= 1e-12 * gmax, "row {i}: {d}");
+    }
+    let mut g2 = vec![0.0; x.len()];
+    let e2 = cutoff::eval_direct(&pot, cut.rc, &x, &mut g2);
+    assert!((e - e2).abs() <= 1e-13 * e.abs());
+    assert!(common::rel_err(&g, &g2) <= 1e-13);
+    // d/dt E_c(x + t v) at t = 0 against a central difference, v random.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let v: Vec<f64> = (0..x.len()).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let slope: f64 = g.iter().zip(&v).map(|(a, b)| a * b).sum();
+    // The radial tail is the gradient of N(N−1)/4 ∫u off the sphere only in the
+    // continuum; compare the truncated sum alone (no tails).
+    let radial: f64 = x.iter().zip(&v).map(|(a, b)| a * b).sum::<f64>() * b.radial_tail(n);
+    let h = 1e-6 * pot.r0;
+    let at = |t: f64| {
+        let y: Vec<f64> = x.iter().zip(&v).map(|(a, b)| a + t * b).collect();
+        let mut gg = vec![0.0; y.len()];
+        let mut bb = CutoffBackend::with_rc_units(pot, 5.0, n).unwrap();
+        bb.truncated(&y, &mut gg)
+    };
+    let fd = (at(h) - at(-h)) / (2.0 * h);
+    assert!(
+        (fd - (slope - radial)).abs() <= 1e-6 * slope.abs().max(1.0),
+        "finite difference {fd} vs gradient {}",
+        slope - radial
+    );
+}
+
+/// Over uniform random points the left-out pairs' sum has the tail as its expectation. The
+/// pair terms of a rotation-invariant u are uncorrelated (E[u(r_ij) | x_i] is a constant),
+/// so the sum's standard deviation is √(pairs · Var u).
+#[test]
+fn tails_are_the_expectation_over_uniform_points() {
+    let n = 1500;
+    let pot = Potential::new(Kind::V3, Some(3.5), None, n).unwrap();
+    let rc = 6.0 * pot.r0;
+    let cut = Cutoff::new(rc);
+    let pair = pot.pair();
+    let u = |r: f64| pair.value(r) * (1.0 - cut.switch(r).0);
+    let (mut diff, mut sum_u2, mut pairs) = (0.0, 0.0, 0.0);
+    for seed in 0..4 {
+        let p = generate::random(n, 100 + seed).unwrap().points;
+        for i in 0..n {
+            for j in i + 1..n {
+                let r = p[i].distance(p[j]);
+                let v = u(r);
+                diff += v;
+                sum_u2 += v * v;
+                pairs += 1.0;
+            }
+        }
+    }
+    let b = CutoffBackend::new(pot, rc, 0.0).unwrap();
+    let tail = 4.0 * b.energy_tail(n);
+    let sd = (sum_u2 - diff * diff / pairs).max(0.0).sqrt();
+    assert!(
+        (diff - tail).abs() <= 5.0 * sd,
+        "left out {diff} vs tail {tail} (σ {sd})"
+    );
+    assert!(
+        tail > 20.0 * sd,
+        "the test resolves the tail: {tail} vs σ {sd}"
+    );
+}
+
+/// Cutoff energy (tail added) and tangential gradient ≡ all-pairs f64 within the stated
+/// bounds, N ≈ 10^4, random and LP starts, V3 and V4 with α ∈ {6, 7, 12}; at a fixed rc and
+/// at the rc auto chooses.
+#[test]
+fn cutoff_errors_are_within_their_bounds_at_n_1e4() {
+    let sets = [
+        ("LP(18,18)", generate::lp(18, 18).unwrap()),
+        ("random", generate::random(10_000, 3).unwrap()),
+    ];
+    for (name, set) in &sets {
+        let n = set.len();
+        let x = set.to_flat();
+        for kind in [Kind::V3, Kind::V4] {
+            for alpha in [6.0, 7.0, 12.0] {
+                let pot = Potential::new(kind, Some(alpha), None, n).unwrap();
+                let mut g0 = vec![0.0; x.len()];
+                let e0 = Fast64::new(pot).energy_grad(&x, &mut g0).unwrap();
+                let mean = mean_norm(&g0);
+                project_tangent(&x, &mut g0);
+                let auto = match cutoff::choose(&pot, &x, 1e-6).unwrap() {
+                    Choice::Cutoff { bound } => bound.rc_r0,
+                    Choice::AllPairs { reason } => panic!("{name}: {reason}"),
+                };
+                for rc_r0 in [5.0, auto] {
+                    let what = format!("{name} {kind} α = {alpha} rc = {rc_r0} r0");
+                    let mut b = CutoffBackend::with_rc_units(pot, rc_r0, n).unwrap();
+                    let mut g = vec![0.0; x.len()];
+                    let e = b.energy_grad(&x, &mut g).unwrap();
+                    project_tangent(&x, &mut g);
+                    let err_t = g
+                        .chunks(3)
+                        .zip(g0.chunks(3))
+                        .map(|(a, c)| (DVec3::from_slice(a) - DVec3::from_slice(c)).length() / mean)
+                        .fold(0.0, f64::max);
+                    let err_e = ((e - e0) / e0).abs();
+                    let bd = cutoff::bound(&pot, rc_r0 * pot.r0, &x);
+                    assert!(
+                        err_t <= bd.rel_tangential,
+                        "{what}: gradient {err_t:e} > {bd:?}"
+                    );
+                    assert!(err_e <= bd.rel_energy, "{what}: energy {err_e:e} > {bd:?}");
+                    if rc_r0 == auto {
+                        assert!(bd.rel_tangential <= 1e-6, "{what}: {bd:?}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// --cutoff auto reaches the all-pairs minimum at N = 4002: STD/mean to 1e-6, energy to 1e-9.
+#[test]
+fn cutoff_auto_minimum_equals_the_all_pairs_minimum_at_n_4002() {
+    let set = generate::lp(20, 0).unwrap();
+    assert_eq!(set.len(), 4002);
+    let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
+    let opts = Options::default();
+    let tol = opts.gtol / 10.0;
+    let rc_r0 = match cutoff::choose(&pot, &set.to_flat(), tol).unwrap() {
+        Choice::Cutoff { bound } => bound.rc_r0,
+        Choice::AllPairs { reason } => panic!("{reason}"),
+    };
+    let mut cut = CutoffBackend::with_rc_units(pot, rc_r0, set.len()).unwrap();
+    let a = optimize(&set, &mut cut, &opts).unwrap();
+    let b = optimize(&set, &mut Fast64::new(pot), &opts).unwrap();
+    assert_eq!(a.reason, StopReason::Converged);
+    assert_eq!(b.reason, StopReason::Converged);
+    let (ea, eb) = (
+        energy_and_min_distance(&pot, &a.points.points).0,
+        energy_and_min_distance(&pot, &b.points.points).0,
+    );
+    assert!(
+        ((ea - eb) / eb).abs() <= 1e-9,
+        "energy {ea} vs all pairs {eb}"
+    );
+    let (sa, sb) = (
+        first_peak_std_over_mean(&a.points),
+        first_peak_std_over_mean(&b.points),
+    );
+    assert!((sa - sb).abs() <= 1e-6, "STD/mean {sa} vs all pairs {sb}");
+    // The list was not rebuilt every step: the skin holds.
+    assert!(
+        cut.list().builds() < a.evaluations / 2,
+        "{} builds",
+        cut.list().builds()
+    );
+}
+
+#[test]
+fn cli_cutoff_reports_rc_neighbours_and_bounds() {
+    let o = run(&[
+        "run", "lp", "--m", "6", "--n", "6", "--cutoff", "6", "--json", "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let c = &v["cutoff"];
+    assert_eq!(c["rc_r0"].as_f64().unwrap(), 6.0);
+    assert_eq!(c["auto"].as_bool(), Some(false));
+    // (rc + skin)² / 4 · N r0² = 49 · 4η ≈ 178 neighbours in the continuum.
+    let k = c["neighbours"].as_f64().unwrap();
+    assert!((150.0..200.0).contains(&k), "{k}");
+    let b = c["end"]["rel_tangential"].as_f64().unwrap();
+    assert!(b > 0.0 && b < 1e-3, "{b}");
+    assert!(c["energy_tail"].as_f64().unwrap() > 0.0);
+    // Long range: auto sums all pairs and says so.
+    let o = run(&[
+        "run", "lp", "--m", "3", "--n", "3", "-p", "coulomb", "--cutoff", "auto", "--json", "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("sums all pairs"), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["all_pairs_reason"]
+        .as_str()
+        .unwrap()
+        .contains("long-ranged"));
+    // Bad values name the flag.
+    let o = run(&["run", "lp", "--m", "3", "--n", "3", "--cutoff", "-2"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--cutoff"), "{}", stderr(&o));
+    let o = run(&[
+        "run",
+        "lp",
+        "--m",
+        "3",
+        "--n",
+        "3",
+        "--cutoff",
+        "auto",
+        "--cutoff-tol",
+        "0",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--cutoff-tol"), "{}", stderr(&o));
+    let _ = PointSet::from_flat(&[]);
+}
