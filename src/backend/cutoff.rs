@@ -180,7 +180,7 @@ struct FastPair {
 impl FastPair {
     fn new(pot: &Potential, cut: Cutoff) -> FastPair {
         let a = pot.alpha;
-        let int = (a.fract() == 0.0 && a <= 64.0).then(|| ((a as u32) / 2, (a as u32) % 2 == 1));
+        let int = (a.fract() == 0.0 && a <= 64.0).then_some(((a as u32) / 2, (a as u32) % 2 == 1));
         // c from the reference: V(1) = c·e^(−β).
         let beta = pot.beta();
         FastPair {

@@ -1,8 +1,9 @@
 //! `measure`: every uniformity measure of the paper, as a table or JSON.
 
-use super::args::{read_points, Explain, PotentialArgs};
+use super::args::{read_points, CutoffArgs, Explain, PotentialArgs};
 use clap::Args;
 use std::path::PathBuf;
+use unisphere::backend::cutoff::{self, Resolved};
 use unisphere::measure::{self, distances, Options};
 use unisphere::optimize::{hessian, HESSIAN_EIGENVALUES};
 use unisphere::points::write_atomic;
@@ -42,6 +43,9 @@ pub struct MeasureArgs {
     /// Also the energy of this potential (-p with --alpha, --r0).
     #[command(flatten)]
     pub potential: PotentialArgs,
+    /// With -p: that energy from the pairs within rc plus the continuum tail (O(N·k)).
+    #[command(flatten)]
+    pub cutoff: CutoffArgs,
     /// With -p: the lowest eigenvalues of that potential's Hessian on the tangent space
     /// (rotations excluded), which tell a minimum from a saddle. A few hundred O(N²)
     /// products: minutes at N ≈ 4000.
@@ -72,6 +76,20 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    // The potential's energy by the cutoff path: measure's own sum is all-pairs.
+    let mut by_cutoff = None;
+    if let Some(pot) = &potential {
+        let x = set.to_flat();
+        let tol = a.cutoff.cutoff_tol.unwrap_or(MEASURE_CUTOFF_TOL);
+        if let Resolved::Cutoff { rc_r0, start } =
+            cutoff::resolve(a.cutoff.cutoff, pot, &x, tol).explained()?
+        {
+            let mut g = vec![0.0; x.len()];
+            let e = cutoff::eval_direct(pot, rc_r0 * pot.r0, &x, &mut g);
+            by_cutoff = Some((pot.to_string(), e, start));
+        }
+    }
+    let summed = if by_cutoff.is_some() { None } else { potential };
     let opts = Options {
         nu: a.nu,
         lmax: a.lmax,
@@ -79,7 +97,7 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         seed: a.seed,
         energies,
         riesz: a.riesz,
-        potential,
+        potential: summed,
     };
     let report = measure::measure(&set, &opts).explained()?;
     if let Some(path) = &a.hist {
@@ -101,6 +119,11 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     };
     if a.json {
         let mut v = serde_json::to_value(&report)?;
+        if let Some((name, e, b)) = &by_cutoff {
+            v["energy"]["potential"] = serde_json::json!(e);
+            v["energy"]["potential_name"] = serde_json::json!(name);
+            v["cutoff"] = serde_json::to_value(b)?;
+        }
         if let Some(h) = &hessian {
             v["hessian"] = serde_json::to_value(h)?;
         }
@@ -108,8 +131,26 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     print!("{}", table(&report, hessian.as_ref()));
+    if let Some((name, e, b)) = &by_cutoff {
+        print!(
+            "{}",
+            key_values(&[
+                ("        potential", format!("{name}: {e:.12e}")),
+                (
+                    "        (cutoff)",
+                    format!(
+                        "rc = {:.3} r0, pairs within rc + continuum tail; rel. error ≤ {:.1e}",
+                        b.rc_r0, b.rel_energy
+                    )
+                ),
+            ])
+        );
+    }
     Ok(())
 }
+
+/// --cutoff-tol's default in measure (no gtol there).
+const MEASURE_CUTOFF_TOL: f64 = 1e-7;
 
 /// The report for people: one line a measure.
 fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> String {

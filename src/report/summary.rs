@@ -124,7 +124,9 @@ impl RunSummary {
 
     /// As [`new`](Self::new) for a cutoff run: the energies are cutoff energies with the
     /// continuum tail (O(N·k), no all-pairs sum), the bound is evaluated again at the result,
-    /// and the minimum distance comes from the cell-grid search.
+    /// and the minimum distance comes from the cell-grid search. (The arguments of `new`
+    /// plus the cutoff run.)
+    #[allow(clippy::too_many_arguments)]
     pub fn with_cutoff(
         what: &str,
         start: &PointSet,
