@@ -357,3 +357,30 @@ fn cli_cutoff_reports_rc_neighbours_and_bounds() {
     assert!(stderr(&o).contains("--cutoff-tol"), "{}", stderr(&o));
     let _ = PointSet::from_flat(&[]);
 }
+
+/// measure -p v3 --cutoff 8: the energy by the cutoff path is the all-pairs one within the
+/// bound it reports.
+#[test]
+fn cli_measure_cutoff_energy_is_within_its_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = common::tmp(&dir, "lp.npy");
+    let p = path.to_str().unwrap();
+    let o = run(&["generate", "lp", "--m", "10", "--n", "10", "-o", p]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["measure", "-i", p, "-p", "v3", "--json"];
+        args.extend_from_slice(extra);
+        let o = run(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&stdout(&o)).unwrap()
+    };
+    let all = json(&[])["energy"]["potential"].as_f64().unwrap();
+    let v = json(&["--cutoff", "8"]);
+    let cut = v["energy"]["potential"].as_f64().unwrap();
+    let bound = v["cutoff"]["rel_energy"].as_f64().unwrap();
+    assert!(
+        ((cut - all) / all).abs() <= bound,
+        "{cut} vs {all}, bound {bound}"
+    );
+    assert!(bound < 1e-4, "{bound}");
+}
