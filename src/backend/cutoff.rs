@@ -11,7 +11,6 @@
 //! [`crate::backend::cutoff::choose`] bounds.
 
 use super::neighbours::{CellGrid, NeighbourList};
-use super::reference;
 use super::{Backend, Precision};
 use crate::error::{CutoffError, Result};
 use crate::potential::{Cutoff, Pair, Potential};
@@ -361,60 +360,6 @@ impl Backend for CutoffBackend {
 
     fn pair_precision(&self) -> Precision {
         Precision::F64
-    }
-}
-
-/// The cutoff path's error at sampled rows, measured against exact all-pairs rows in f64.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct SampledError {
-    /// Rows compared.
-    pub rows: usize,
-    /// max over them of |∇_t E_i − ∇_t E_i^exact|, relative to mean_i |∇E_i| (of the
-    /// cutoff gradient, which carries the radial tail).
-    pub rel_tangential: f64,
-    /// Estimated |E (tail added) − E_exact| / |E_exact| from the sampled rows' energy
-    /// errors: N/2 times their mean, plus 3 standard errors.
-    pub rel_energy: f64,
-}
-
-/// Compares the cutoff gradient `grad` (from [`Backend::energy_grad`] at `x`) with exact
-/// all-pairs rows at `rows` (O(rows·N)).
-pub fn sampled_error(b: &CutoffBackend, x: &[f64], grad: &[f64], rows: &[usize]) -> SampledError {
-    let n = x.len() / 3;
-    let pts: Vec<DVec3> = x.chunks_exact(3).map(DVec3::from_slice).collect();
-    let (pair, cut) = (b.pot.pair(), b.cut);
-    let row_tail = 0.5 * (n as f64 - 1.0) * b.tails.0;
-    let per: Vec<(f64, f64, f64)> = rows
-        .par_iter()
-        .map(|&i| {
-            let (e_exact, g_exact) = reference::row(&b.pot, &pts, i);
-            // The cutoff row's energy, by brute force over all j (independent of the lists).
-            let mut e_cut = NeumaierSum::default();
-            for (j, &xj) in pts.iter().enumerate() {
-                if j != i {
-                    let r = pts[i].distance(xj);
-                    if r < cut.rc {
-                        e_cut.add(cut.value_slope(&pair, r).0);
-                    }
-                }
-            }
-            let xi = pts[i];
-            let gi = DVec3::from_slice(&grad[3 * i..3 * i + 3]);
-            let dg = gi - g_exact;
-            let dt = dg - dg.dot(xi) * xi;
-            (dt.length(), e_cut.value() + row_tail - e_exact, e_exact)
-        })
-        .collect();
-    let mean_g = crate::sphere::mean_norm(grad).max(f64::MIN_POSITIVE);
-    let m = per.len().max(1) as f64;
-    let max_t = per.iter().map(|p| p.0).fold(0.0, f64::max);
-    let mean_de = per.iter().map(|p| p.1).sum::<f64>() / m;
-    let var = per.iter().map(|p| (p.1 - mean_de).powi(2)).sum::<f64>() / (m - 1.0).max(1.0);
-    let mean_e = per.iter().map(|p| p.2).sum::<f64>() / m;
-    SampledError {
-        rows: per.len(),
-        rel_tangential: max_t / mean_g,
-        rel_energy: (mean_de.abs() + 3.0 * (var / m).sqrt()) / mean_e.abs().max(f64::MIN_POSITIVE),
     }
 }
 
