@@ -1,10 +1,11 @@
 //! `measure`: every uniformity measure of the paper, as a table or JSON.
 
-use super::args::{read_points, Explain, LimitArgs, PotentialArgs};
+use super::args::{read_points, CutoffArgs, Explain, LimitArgs, PotentialArgs};
 use super::interrupt::{self, Interrupted};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use unisphere::backend::cutoff::{self, Resolved};
 use unisphere::limits::{MEASURE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
 use unisphere::measure::{self, distances, Options, Progress, Stage};
 use unisphere::optimize::{hessian, HESSIAN_EIGENVALUES};
@@ -49,6 +50,9 @@ pub struct MeasureArgs {
     /// Also the energy of this potential (-p with --alpha, --r0).
     #[command(flatten)]
     pub potential: PotentialArgs,
+    /// With -p: that energy from the pairs within rc plus the continuum tail (O(N·k)).
+    #[command(flatten)]
+    pub cutoff: CutoffArgs,
     /// With -p: the lowest eigenvalues of that potential's Hessian on the tangent space
     /// (rotations excluded), which tell a minimum from a saddle. A few hundred O(N²)
     /// products: minutes at N ≈ 4000.
@@ -130,6 +134,20 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    // The potential's energy by the cutoff path: measure's own sum is all-pairs.
+    let mut by_cutoff = None;
+    if let Some(pot) = &potential {
+        let x = set.to_flat();
+        let tol = a.cutoff.cutoff_tol.unwrap_or(MEASURE_CUTOFF_TOL);
+        if let Resolved::Cutoff { rc_r0, start } =
+            cutoff::resolve(a.cutoff.cutoff, pot, &x, tol).explained()?
+        {
+            let mut g = vec![0.0; x.len()];
+            let e = cutoff::eval_direct(pot, rc_r0 * pot.r0, &x, &mut g);
+            by_cutoff = Some((pot.to_string(), e, start));
+        }
+    }
+    let summed = if by_cutoff.is_some() { None } else { potential };
     let opts = Options {
         nu: a.nu,
         lmax: a.lmax,
@@ -137,7 +155,7 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         seed: a.seed,
         energies,
         riesz: a.riesz,
-        potential,
+        potential: summed,
     };
     measure::check_options(&opts).explained()?;
     let mut bar = Bar {
@@ -182,6 +200,11 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     };
     if a.json {
         let mut v = serde_json::to_value(&report)?;
+        if let Some((name, e, b)) = &by_cutoff {
+            v["energy"]["potential"] = serde_json::json!(e);
+            v["energy"]["potential_name"] = serde_json::json!(name);
+            v["cutoff"] = serde_json::to_value(b)?;
+        }
         if let Some(h) = &hessian {
             v["hessian"] = serde_json::to_value(h)?;
         }
@@ -189,8 +212,26 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     print!("{}", table(&report, hessian.as_ref()));
+    if let Some((name, e, b)) = &by_cutoff {
+        print!(
+            "{}",
+            key_values(&[
+                ("        potential", format!("{name}: {e:.12e}")),
+                (
+                    "        (cutoff)",
+                    format!(
+                        "rc = {:.3} r0, pairs within rc + continuum tail; rel. error ≤ {:.1e}",
+                        b.rc_r0, b.rel_energy
+                    )
+                ),
+            ])
+        );
+    }
     Ok(())
 }
+
+/// --cutoff-tol's default in measure (no gtol there).
+const MEASURE_CUTOFF_TOL: f64 = 1e-7;
 
 /// The report for people: one line a measure.
 fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> String {

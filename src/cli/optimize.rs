@@ -8,7 +8,7 @@
 //! same file periodically during the run. A run that finishes writes `<out>` and removes
 //! the partial file.
 
-use super::args::{read_points, BackendArgs, Explain, LimitArgs, PotentialArgs};
+use super::args::{read_points, BackendArgs, CutoffArgs, Explain, LimitArgs, PotentialArgs};
 use super::generate::Generator;
 use super::interrupt::{self, Interrupted};
 use super::progress::Bar;
@@ -16,10 +16,12 @@ use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use unisphere::backend::cutoff::{self, CutoffBackend, Mode, Resolved};
+use unisphere::backend::{Backend, BackendKind};
 use unisphere::limits::{OPTIMIZE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
 use unisphere::optimize::{self, Method, Observer, Options, StopReason, TraceRow};
 use unisphere::points::{self, Format};
-use unisphere::report::{self, RunSummary};
+use unisphere::report::{self, CutoffRun, RunSummary};
 use unisphere::PointSet;
 
 #[derive(Args, Debug, Clone)]
@@ -28,6 +30,8 @@ pub struct OptimizeOptions {
     pub potential: PotentialArgs,
     #[command(flatten)]
     pub backend: BackendArgs,
+    #[command(flatten)]
+    pub cutoff: CutoffArgs,
     /// lbfgs (default) reaches the minima in far fewer evaluations; gd is the paper's
     /// projected gradient descent.
     #[arg(long, value_enum, default_value_t = Method::Lbfgs, global = true)]
@@ -233,13 +237,46 @@ fn optimize_and_report(
 ) -> anyhow::Result<()> {
     interrupt::install();
     check_size(start.len(), o)?;
-    let mut b = match backend {
-        Some(b) => b,
-        None => build_backend(start.len(), o)?,
+    let pot = o.potential.build(start.len())?;
+    let tol = o.cutoff.cutoff_tol.unwrap_or(o.gtol / 10.0);
+    let resolved = cutoff::resolve(o.cutoff.cutoff, &pot, &start.to_flat(), tol).explained()?;
+    let mut cut = match &resolved {
+        Resolved::Cutoff {
+            rc_r0,
+            start: bound,
+        } => {
+            anyhow::ensure!(
+                o.backend.backend == BackendKind::Auto,
+                "--cutoff runs on the CPU in f64 (cpu-f64-cutoff); drop --backend {} or use \
+                 --cutoff none",
+                o.backend.backend.name()
+            );
+            anyhow::ensure!(
+                !(o.hessian || o.escape),
+                "--hessian and --escape sum all pairs (O(N²)); use them with --cutoff none"
+            );
+            Some((
+                CutoffBackend::with_rc_units(pot, *rc_r0, start.len()).explained()?,
+                *bound,
+                *rc_r0,
+            ))
+        }
+        Resolved::AllPairs { .. } => None,
     };
-    let pot = b.potential();
+    let all_pairs_sum = cut.is_none();
+    let mut all_pairs;
+    let b: &mut dyn Backend = match cut.as_mut() {
+        Some((c, _, _)) => c,
+        None => {
+            all_pairs = match backend {
+                Some(b) => b,
+                None => build_backend(start.len(), o)?,
+            };
+            all_pairs.as_mut()
+        }
+    };
     let n = start.len() as f64;
-    if n > 1e6 {
+    if all_pairs_sum && n > 1e6 {
         // All pairs: a size that fits in memory can still take hours per step.
         eprintln!(
             "note: N = {}: every evaluation sums {:.1e} pair terms (all pairs, O(N²))",
@@ -265,7 +302,7 @@ fn optimize_and_report(
         written: 0,
         failed: false,
     });
-    let out = optimize::optimize_observed(start, b.as_mut(), &opts, &mut observer).explained()?;
+    let out = optimize::optimize_observed(start, b, &opts, &mut observer).explained()?;
     drop(observer);
     // The points are written first: the f64 verification of the summary is O(N²).
     if let Some(path) = &o.trace {
@@ -314,15 +351,42 @@ fn optimize_and_report(
         ),
         (None, _, false) => {}
     }
-    let summary = RunSummary::new(
-        what,
-        start,
-        &pot,
-        o.method,
-        b.name(),
-        (o.gtol, o.restarts),
-        &out,
-    );
+    let name = b.name();
+    let mut summary = match &cut {
+        Some((c, bound, rc_r0)) => RunSummary::with_cutoff(
+            what,
+            start,
+            &pot,
+            o.method,
+            name,
+            (o.gtol, o.restarts),
+            &out,
+            &CutoffRun {
+                rc_r0: *rc_r0,
+                auto: o.cutoff.cutoff == Mode::Auto,
+                tol: (o.cutoff.cutoff == Mode::Auto).then_some(tol),
+                start: *bound,
+                neighbours: 2.0 * c.list().entries() as f64 / start.len() as f64,
+                list_builds: c.list().builds(),
+            },
+        ),
+        None => RunSummary::new(
+            what,
+            start,
+            &pot,
+            o.method,
+            name,
+            (o.gtol, o.restarts),
+            &out,
+        ),
+    };
+    if let Resolved::AllPairs {
+        reason: Some(reason),
+    } = &resolved
+    {
+        eprintln!("note: --cutoff auto sums all pairs: {reason}");
+        summary.all_pairs_reason = Some(reason.clone());
+    }
     if !to_stdout {
         if o.json {
             println!("{}", report::json(&summary));
