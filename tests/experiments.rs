@@ -335,3 +335,41 @@ fn inverse_sqrt_fit_is_the_closed_form() {
     assert!(fit(Model::Sigmoid, &[1.0, 1.0, 2.0], &[0.1, 0.1, 0.2]).is_err());
     assert!(fit(Model::InverseSqrt, &[1.0, f64::NAN], &[0.1, 0.2]).is_err());
 }
+
+/// `measure --types-hist`: ordered-pair counts over [0, 2] by pair type; every pair is
+/// counted once per order, and the pairs with a defect end are N(N−1) − (N−D)(N−D−1).
+#[test]
+fn measure_writes_full_range_typed_histograms() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pts, h) = (tmp(&dir, "p.csv"), tmp(&dir, "h.csv"));
+    ok(&["generate", "spiral", "--count", "300", "-o", s(&pts)]);
+    let m = json(&[
+        "measure",
+        "-i",
+        s(&pts),
+        "--types-hist",
+        s(&h),
+        "--bins",
+        "50",
+        "--json",
+    ]);
+    let d = m["voronoi"]["defect_count"].as_u64().unwrap() as f64;
+    let text = std::fs::read_to_string(&h).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("r_lo,r_hi,normal_normal,normal_defect,defect_defect")
+    );
+    let (mut nn, mut with_defect, mut bins) = (0.0, 0.0, 0);
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        nn += v[2];
+        with_defect += v[3] + v[4];
+        bins += 1;
+    }
+    let n = 300.0;
+    assert_eq!(bins, 50);
+    assert!(d > 0.0);
+    assert_eq!(nn, (n - d) * (n - d - 1.0));
+    assert_eq!(with_defect, n * (n - 1.0) - (n - d) * (n - d - 1.0));
+}

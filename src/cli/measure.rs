@@ -31,6 +31,11 @@ pub struct MeasureArgs {
     /// random-points densities r/2, 1/2, sin θ/2 for comparison). O(N²) time.
     #[arg(long, value_name = "FILE")]
     pub hist: Option<PathBuf>,
+    /// Write the all-pairs histogram of distances r ∈ [0, 2] by pair type as CSV: ordered-pair
+    /// counts (not densities) of normal–normal, normal–defect and defect–defect pairs, with
+    /// defects by the Voronoi counts (the paper's stacked g(r)). O(N²) time.
+    #[arg(long, value_name = "FILE")]
+    pub types_hist: Option<PathBuf>,
     /// Bins of each histogram.
     #[arg(long, default_value_t = 200)]
     pub bins: usize,
@@ -171,6 +176,21 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     drop(bar);
     if let Some(path) = &a.hist {
         let h = distances::histograms(&set.points, a.bins);
+        write_atomic_stoppable(path, &interrupt::requested, |w| h.write_csv(w)).map_err(|e| {
+            if points::is_stopped(&e) {
+                Interrupted.into()
+            } else {
+                anyhow::anyhow!("{}: cannot write: {e}", path.display())
+            }
+        })?;
+    }
+    if let Some(path) = &a.types_hist {
+        let mut defect = vec![false; set.len()];
+        for &i in &report.voronoi.defects {
+            defect[i] = true;
+        }
+        let h =
+            unisphere::measure::histogram::typed_counts(&set.points, &defect, (0.0, 2.0), a.bins);
         write_atomic_stoppable(path, &interrupt::requested, |w| h.write_csv(w)).map_err(|e| {
             if points::is_stopped(&e) {
                 Interrupted.into()

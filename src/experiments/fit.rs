@@ -344,6 +344,8 @@ pub struct AlphaSigmoid {
     pub change_at_7: f64,
     pub points: usize,
     pub rss: f64,
+    /// y − f(x) at each data point, in x order of the table.
+    pub residuals: Vec<f64>,
 }
 
 /// column(N; α) = a(α) + c(α)/√N at one α.
@@ -356,6 +358,8 @@ pub struct NFit {
     pub c_err: Option<f64>,
     pub points: usize,
     pub rss: f64,
+    /// y − f(x) at each data point, in x order of the table.
+    pub residuals: Vec<f64>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -369,6 +373,8 @@ pub struct SigmoidParams {
     pub C_err: Option<f64>,
     pub points: usize,
     pub rss: f64,
+    /// y − f(x) at each data point, in x order of the table.
+    pub residuals: Vec<f64>,
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -381,6 +387,8 @@ pub struct ExponentialParams {
     pub tau_err: Option<f64>,
     pub points: usize,
     pub rss: f64,
+    /// y − f(x) at each data point, in x order of the table.
+    pub residuals: Vec<f64>,
 }
 
 /// The size of the finite-N effect at α = 7: (column(N) − a(7))/column(N) at the largest N
@@ -519,6 +527,7 @@ pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<Paper
                     change_at_7: (at7 - f.params[2]) / at7,
                     points: x.len(),
                     rss: f.rss,
+                    residuals: f.residuals.clone(),
                 });
             }
             Err(e) => notes.push(format!("N = {n}: {e}")),
@@ -546,6 +555,7 @@ pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<Paper
                 c_err: f.errors[1],
                 points: x.len(),
                 rss: f.rss,
+                residuals: f.residuals.clone(),
             }),
             Err(e) => notes.push(format!("α = {a}: {e}")),
         }
@@ -571,6 +581,7 @@ pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<Paper
             C_err: f.errors[2],
             points: xs.len(),
             rss: f.rss,
+            residuals: f.residuals.clone(),
         });
     let c_exponential = (xs.len() >= 3)
         .then(|| {
@@ -589,6 +600,7 @@ pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<Paper
             tau_err: f.errors[2],
             points: xs.len(),
             rss: f.rss,
+            residuals: f.residuals.clone(),
         });
     let finite_n_at_7 = n_fit.iter().find(|f| f.alpha == 7.0).and_then(|f| {
         let (&(n, _), &value) = data

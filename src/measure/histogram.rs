@@ -50,3 +50,22 @@ pub fn typed_counts(
         defect_defect: counts[2 * bins..].to_vec(),
     }
 }
+
+impl TypedHistogram {
+    /// CSV: bin edges and the three counts per bin.
+    pub fn write_csv(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        writeln!(w, "r_lo,r_hi,normal_normal,normal_defect,defect_defect")?;
+        for k in 0..self.normal_normal.len() {
+            writeln!(
+                w,
+                "{},{},{},{},{}",
+                self.edges[k],
+                self.edges[k + 1],
+                self.normal_normal[k],
+                self.normal_defect[k],
+                self.defect_defect[k]
+            )?;
+        }
+        Ok(())
+    }
+}
