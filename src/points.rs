@@ -336,6 +336,13 @@ fn parse_json(bytes: &[u8]) -> RowResult {
         .collect()
 }
 
+/// Checks coordinates that come from memory (numpy arrays, other bindings) exactly as
+/// [`PointSet::read`] checks a file's rows, with the same messages ("point 3: …"): finite,
+/// not zero, renormalized when off the sphere by more than [`NORM_TOLERANCE`], no duplicates.
+pub fn validate_rows(rows: &[[f64; 3]]) -> Result<(PointSet, ReadReport), String> {
+    validate(rows.iter().map(|&r| (None, r)).collect()).map_err(|(_, m)| m)
+}
+
 fn validate(
     rows: Vec<(Option<usize>, [f64; 3])>,
 ) -> Result<(PointSet, ReadReport), (Option<usize>, String)> {

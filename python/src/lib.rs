@@ -1,0 +1,382 @@
+//! The native half of the `unisphere` Python package: thin functions over the library.
+//! `unisphere/__init__.py` holds the pythonic API (keywords, docstrings, shape and dtype
+//! checks, result objects); everything here takes contiguous float64 (N, 3) arrays, checks the
+//! points as the command line checks a file, releases the GIL while it computes and raises
+//! `ValueError` / `RuntimeError` in the library's words.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyUserWarning, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::cell::{Cell, RefCell};
+use std::time::{Duration, Instant};
+use unisphere::backend::{self, gpu::GpuOptions, BackendKind};
+use unisphere::error::Error;
+use unisphere::measure;
+use unisphere::optimize::{self as opt, Method, Observer, TraceRow};
+use unisphere::points::{validate_rows, NORM_TOLERANCE};
+use unisphere::potential::{Kind, Potential};
+use unisphere::{generate, PointSet};
+
+/// Wrong input (a setting outside its domain, bad points, a generator's parameter) is a
+/// `ValueError`; what the machine could not do (GPU, CPU features, a failed triangulation,
+/// a non-finite energy) is a `RuntimeError`. The message is the library's own.
+fn to_py(e: Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        Error::Potential(_)
+        | Error::Generate(_)
+        | Error::Points(_)
+        | Error::Setting { .. }
+        | Error::TooFewPoints { .. } => PyValueError::new_err(msg),
+        _ => PyRuntimeError::new_err(msg),
+    }
+}
+
+fn value_error(msg: impl Into<String>) -> PyErr {
+    PyValueError::new_err(msg.into())
+}
+
+/// A point set as a new (N, 3) float64 array.
+fn to_array<'py>(py: Python<'py>, set: &PointSet) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    PyArray1::from_vec(py, set.to_flat()).reshape([set.len(), 3])
+}
+
+/// The points of `arr`, checked as `PointSet::read` checks a file, with its messages
+/// prefixed by `points:` where the command line prefixes the file name. Points off the sphere
+/// by more than NORM_TOLERANCE are normalized with a `UserWarning`, as the command line warns.
+fn points_from(py: Python<'_>, arr: &PyReadonlyArray2<'_, f64>) -> PyResult<PointSet> {
+    let view = arr.as_array();
+    if view.ncols() != 3 {
+        return Err(value_error(format!(
+            "points: expected an array of shape (N, 3), found [{}, {}]",
+            view.nrows(),
+            view.ncols()
+        )));
+    }
+    if view.nrows() == 0 {
+        return Err(value_error("points: no points: the array is empty"));
+    }
+    let rows: Vec<[f64; 3]> = view.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
+    let (set, report) =
+        py.detach(|| validate_rows(&rows)).map_err(|m| value_error(format!("points: {m}")))?;
+    if report.normalized > 0 {
+        let msg = format!(
+            "points: normalized {} points that were off the unit sphere by more than {:e}",
+            report.normalized, NORM_TOLERANCE
+        );
+        let msg = std::ffi::CString::new(msg).expect("no NUL in the message");
+        PyErr::warn(py, &py.get_type::<PyUserWarning>(), &msg, 2)?;
+    }
+    Ok(set)
+}
+
+fn kind(name: &str) -> PyResult<Kind> {
+    Ok(match name.to_ascii_lowercase().as_str() {
+        "v1" => Kind::V1,
+        "v2" => Kind::V2,
+        "v3" => Kind::V3,
+        "v4" => Kind::V4,
+        "coulomb" => Kind::Coulomb,
+        "riesz" => Kind::Riesz,
+        _ => {
+            return Err(value_error(format!(
+                "potential must be one of v1, v2, v3, v4, coulomb, riesz; got {name:?}"
+            )))
+        }
+    })
+}
+
+fn potential(
+    name: &str,
+    alpha: Option<f64>,
+    r0: Option<f64>,
+    n: usize,
+) -> PyResult<Potential> {
+    Potential::new(kind(name)?, alpha, r0, n).map_err(|e| to_py(e.into()))
+}
+
+fn backend_kind(name: &str) -> PyResult<BackendKind> {
+    Ok(match name.to_ascii_lowercase().as_str() {
+        "auto" => BackendKind::Auto,
+        "cpu" => BackendKind::Cpu,
+        "cpu-f64" => BackendKind::CpuF64,
+        "cpu-f64-simd" => BackendKind::CpuF64Simd,
+        "gpu" => BackendKind::Gpu,
+        _ => {
+            return Err(value_error(format!(
+                "backend must be one of auto, cpu, cpu-f64, cpu-f64-simd, gpu; got {name:?}"
+            )))
+        }
+    })
+}
+
+fn method(name: &str) -> PyResult<Method> {
+    Ok(match name.to_ascii_lowercase().as_str() {
+        "lbfgs" => Method::Lbfgs,
+        "gd" => Method::Gd,
+        _ => {
+            return Err(value_error(format!(
+                "method must be lbfgs or gd; got {name:?}"
+            )))
+        }
+    })
+}
+
+/// GPU options as the command line builds them: the adapter given, else WGPU_ADAPTER_NAME;
+/// WGPU_BACKEND limits the APIs searched.
+fn gpu_options(adapter: Option<String>) -> GpuOptions {
+    let mut o = GpuOptions {
+        adapter: adapter.or_else(|| std::env::var("WGPU_ADAPTER_NAME").ok()),
+        ..GpuOptions::default()
+    };
+    if let Some(b) = wgpu::Backends::from_env() {
+        o.backends = b;
+    }
+    o
+}
+
+#[pyfunction]
+fn lp<'py>(py: Python<'py>, m: u32, n: u32) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py.detach(|| generate::lp(m, n)).map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+#[pyfunction]
+fn pcs<'py>(py: Python<'py>, n: u32) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py.detach(|| generate::pcs(n)).map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+#[pyfunction]
+fn healpix<'py>(py: Python<'py>, nside: u32, nested: bool) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py
+        .detach(|| generate::healpix(nside, nested))
+        .map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+#[pyfunction]
+fn ieap<'py>(py: Python<'py>, res: u32) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py.detach(|| generate::ieap(res)).map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+#[pyfunction]
+fn spiral<'py>(py: Python<'py>, count: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py.detach(|| generate::spiral(count)).map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+#[pyfunction]
+fn fibonacci<'py>(py: Python<'py>, count: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py.detach(|| generate::fibonacci(count)).map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+#[pyfunction]
+fn random<'py>(py: Python<'py>, count: usize, seed: u64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = py
+        .detach(|| generate::random(count, seed))
+        .map_err(|e| to_py(e.into()))?;
+    to_array(py, &set)
+}
+
+/// How often a run looks for Ctrl-C: Python's signal handlers run only when asked.
+const SIGNAL_POLL: Duration = Duration::from_millis(100);
+
+/// Asks Python, at most every SIGNAL_POLL, whether a signal handler raised (Ctrl-C raises
+/// KeyboardInterrupt); keeps that exception and ends the run with the best points so far.
+struct SignalObserver {
+    last: Cell<Instant>,
+    raised: RefCell<Option<PyErr>>,
+}
+
+impl Observer for SignalObserver {
+    fn on_step(&mut self, _row: &TraceRow) {}
+
+    fn stop_requested(&self) -> bool {
+        if self.raised.borrow().is_some() {
+            return true;
+        }
+        if self.last.get().elapsed() < SIGNAL_POLL {
+            return false;
+        }
+        self.last.set(Instant::now());
+        match Python::attach(|py| py.check_signals()) {
+            Ok(()) => false,
+            Err(e) => {
+                *self.raised.borrow_mut() = Some(e);
+                true
+            }
+        }
+    }
+}
+
+/// Optimizes; returns (points, energy, grad, stop, steps, evaluations, seconds, backend,
+/// trace or None, the exception a signal handler raised or None).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (points, potential_name, alpha, r0, method_name, backend_name, gtol, max_steps, restarts, seed, polish, trace, adapter))]
+fn optimize<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    potential_name: &str,
+    alpha: Option<f64>,
+    r0: Option<f64>,
+    method_name: &str,
+    backend_name: &str,
+    gtol: f64,
+    max_steps: usize,
+    restarts: usize,
+    seed: u64,
+    polish: bool,
+    trace: bool,
+    adapter: Option<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let start = points_from(py, &points)?;
+    let pot = potential(potential_name, alpha, r0, start.len())?;
+    let kind = backend_kind(backend_name)?;
+    let opts = opt::Options {
+        method: method(method_name)?,
+        max_steps,
+        gtol,
+        restarts,
+        seed,
+        polish,
+        ..opt::Options::default()
+    };
+    let gpu = gpu_options(adapter);
+    let (out, name, raised) = py
+        .detach(|| -> Result<_, Error> {
+            let mut b = backend::make_with(kind, pot, &gpu)?;
+            let mut obs = SignalObserver {
+                last: Cell::new(Instant::now()),
+                raised: RefCell::new(None),
+            };
+            let out = opt::optimize_observed(&start, b.as_mut(), &opts, &mut obs)?;
+            Ok((out, b.name(), obs.raised.into_inner()))
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item("points", to_array(py, &out.points)?)?;
+    d.set_item("energy", out.energy)?;
+    d.set_item("grad", out.grad)?;
+    let stop = serde_json::to_value(out.reason).expect("StopReason serializes");
+    d.set_item("stop", stop.as_str().expect("a string"))?;
+    d.set_item("steps", out.steps)?;
+    d.set_item("evaluations", out.evaluations)?;
+    d.set_item("seconds", out.seconds)?;
+    d.set_item("backend", name)?;
+    if trace {
+        let t = PyDict::new(py);
+        let col = |f: fn(&TraceRow) -> f64| out.trace.iter().map(f).collect::<Vec<f64>>();
+        let icol = |f: fn(&TraceRow) -> usize| {
+            out.trace.iter().map(|r| f(r) as u64).collect::<Vec<u64>>()
+        };
+        t.set_item("step", PyArray1::from_vec(py, icol(|r| r.step)))?;
+        t.set_item("energy", PyArray1::from_vec(py, col(|r| r.energy)))?;
+        t.set_item("grad", PyArray1::from_vec(py, col(|r| r.grad)))?;
+        t.set_item("step_size", PyArray1::from_vec(py, col(|r| r.step_size)))?;
+        t.set_item("evaluations", PyArray1::from_vec(py, icol(|r| r.evaluations)))?;
+        t.set_item("seconds", PyArray1::from_vec(py, col(|r| r.seconds)))?;
+        d.set_item("trace", t)?;
+    } else {
+        d.set_item("trace", py.None())?;
+    }
+    match raised {
+        Some(e) => d.set_item("raised", e.into_value(py))?,
+        None => d.set_item("raised", py.None())?,
+    }
+    Ok(d)
+}
+
+/// Every measure, as the JSON text `measure --json` prints.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (points, nu, lmax, caps, seed, energies, riesz, potential_name, alpha, r0))]
+fn measure_json(
+    py: Python<'_>,
+    points: PyReadonlyArray2<'_, f64>,
+    nu: usize,
+    lmax: Option<usize>,
+    caps: Option<usize>,
+    seed: u64,
+    energies: Option<bool>,
+    riesz: Option<f64>,
+    potential_name: Option<&str>,
+    alpha: Option<f64>,
+    r0: Option<f64>,
+) -> PyResult<String> {
+    let set = points_from(py, &points)?;
+    let pot = match potential_name {
+        Some(p) => Some(potential(p, alpha, r0, set.len())?),
+        None => None,
+    };
+    let opts = measure::Options {
+        nu,
+        lmax,
+        caps,
+        seed,
+        energies,
+        riesz,
+        potential: pot,
+    };
+    let report = py.detach(|| measure::measure(&set, &opts)).map_err(to_py)?;
+    Ok(unisphere::report::json(&report))
+}
+
+/// (E, smallest distance) of a potential, in f64 with compensated sums.
+#[pyfunction]
+#[pyo3(signature = (points, potential_name, alpha, r0))]
+fn energy(
+    py: Python<'_>,
+    points: PyReadonlyArray2<'_, f64>,
+    potential_name: &str,
+    alpha: Option<f64>,
+    r0: Option<f64>,
+) -> PyResult<(f64, f64)> {
+    let set = points_from(py, &points)?;
+    let pot = potential(potential_name, alpha, r0, set.len())?;
+    Ok(py.detach(|| measure::energy::energy_and_min_distance(&pot, &set.points)))
+}
+
+/// The GPU adapters wgpu finds, as the JSON list `devices --json` prints under "adapters".
+#[pyfunction]
+fn devices_json(py: Python<'_>) -> String {
+    let list = py.detach(|| backend::gpu::list_adapters(&gpu_options(None)));
+    unisphere::report::json(&list)
+}
+
+/// Checks points as `optimize` and `measure` do and returns them as a new array (normalized
+/// where they were off the sphere).
+#[pyfunction]
+fn check_points<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let set = points_from(py, &points)?;
+    to_array(py, &set)
+}
+
+#[pymodule]
+fn _unisphere(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(lp, m)?)?;
+    m.add_function(wrap_pyfunction!(pcs, m)?)?;
+    m.add_function(wrap_pyfunction!(healpix, m)?)?;
+    m.add_function(wrap_pyfunction!(ieap, m)?)?;
+    m.add_function(wrap_pyfunction!(spiral, m)?)?;
+    m.add_function(wrap_pyfunction!(fibonacci, m)?)?;
+    m.add_function(wrap_pyfunction!(random, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(measure_json, m)?)?;
+    m.add_function(wrap_pyfunction!(energy, m)?)?;
+    m.add_function(wrap_pyfunction!(devices_json, m)?)?;
+    m.add_function(wrap_pyfunction!(check_points, m)?)?;
+    m.add("NORM_TOLERANCE", NORM_TOLERANCE)?;
+    m.add(
+        "DUPLICATE_TOLERANCE",
+        unisphere::points::DUPLICATE_TOLERANCE,
+    )?;
+    Ok(())
+}

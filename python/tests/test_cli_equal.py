@@ -1,0 +1,106 @@
+"""Python results ≡ command-line results for the same case: points bit for bit, measures
+equal (the JSON the CLI prints, number for number)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import unisphere
+
+
+def same_bits(a: np.ndarray, b: np.ndarray) -> None:
+    assert a.dtype == np.float64 and b.dtype == np.float64
+    assert a.shape == b.shape
+    assert a.tobytes() == b.tobytes(), f"max |a − b| = {np.abs(a - b).max()}"
+
+
+GENERATORS = [
+    (lambda: unisphere.lp(3, 1), ["lp", "--m", 3, "--n", 1]),
+    (lambda: unisphere.lp(5, 0), ["lp", "--m", 5, "--n", 0]),
+    (lambda: unisphere.pcs(21), ["pcs", "--n", 21]),
+    (lambda: unisphere.healpix(8), ["healpix", "--nside", 8]),
+    (lambda: unisphere.healpix(8, nested=True), ["healpix", "--nside", 8, "--nested"]),
+    (lambda: unisphere.ieap(5), ["ieap", "--res", 5]),
+    (lambda: unisphere.spiral(777), ["spiral", "--count", 777]),
+    (lambda: unisphere.fibonacci(501), ["fibonacci", "--count", 501]),
+    (lambda: unisphere.random(300, seed=42), ["random", "--count", 300, "--seed", 42]),
+    (lambda: unisphere.random(300), ["random", "--count", 300]),
+]
+
+
+@pytest.mark.parametrize("make,args", GENERATORS, ids=[" ".join(map(str, a)) for _, a in GENERATORS])
+def test_generators_equal_cli(cli, tmp_path, make, args):
+    out = tmp_path / "g.npy"
+    cli("generate", *args, "-o", out)
+    same_bits(make(), np.load(out))
+
+
+OPTIMIZE_CASES = [
+    dict(potential="v3", alpha=7.0, method="lbfgs", backend="cpu-f64-simd"),
+    dict(potential="coulomb", alpha=None, method="lbfgs", backend="cpu-f64"),
+    dict(potential="v2", alpha=5.0, method="gd", backend="cpu-f64-simd", max_steps=40),
+    dict(potential="riesz", alpha=2.0, method="lbfgs", backend="cpu", r0=None),
+]
+
+
+@pytest.mark.parametrize("case", OPTIMIZE_CASES, ids=lambda c: f"{c['potential']}-{c['method']}-{c['backend']}")
+def test_optimize_equals_cli(cli, tmp_path, case):
+    start = unisphere.random(150, seed=7)
+    np.save(tmp_path / "start.npy", start)
+    args = ["optimize", "-i", tmp_path / "start.npy", "-o", tmp_path / "out.npy", "-q", "--json",
+            "-p", case["potential"], "--method", case["method"], "--backend", case["backend"]]
+    if case["alpha"] is not None:
+        args += ["-a", case["alpha"]]
+    max_steps = case.get("max_steps", 10_000)
+    args += ["--max-steps", max_steps]
+    summary = json.loads(cli(*args).stdout)
+    res = unisphere.optimize(start, potential=case["potential"], alpha=case["alpha"],
+                             method=case["method"], backend=case["backend"], max_steps=max_steps)
+    same_bits(res.points, np.load(tmp_path / "out.npy"))
+    assert res.energy == summary["energy_backend"]
+    assert res.grad == summary["grad"]
+    assert res.steps == summary["steps"]
+    assert res.evaluations == summary["evaluations"]
+    assert res.stop == summary["stop"]
+    if "max_steps" in case:
+        assert res.stop == "max-steps" and res.steps == max_steps
+    else:
+        assert res.converged and res.grad <= 1e-6
+    # The backend's energy equals the f64 reference to rounding.
+    assert res.energy == pytest.approx(unisphere.energy(res.points, case["potential"], case["alpha"]), rel=1e-12)
+
+
+def as_lists(value):
+    if isinstance(value, dict):
+        return {k: as_lists(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return [None if (isinstance(x, float) and np.isnan(x)) else x for x in value.tolist()]
+    if isinstance(value, list):
+        return [as_lists(x) for x in value]
+    return value
+
+
+@pytest.mark.parametrize("extra", [[], ["--lmax", 12, "--caps", 300, "--seed", 5, "--riesz", 2.5, "-p", "v3", "-a", 6]])
+def test_measure_equals_cli(cli, tmp_path, extra):
+    pts = unisphere.optimize(unisphere.lp(3, 2), backend="cpu-f64-simd").points
+    np.save(tmp_path / "p.npy", pts)
+    expected = json.loads(cli("measure", "-i", tmp_path / "p.npy", "--json", *extra).stdout)
+    kw = {}
+    if extra:
+        kw = dict(lmax=12, caps=300, seed=5, riesz=2.5, potential="v3", alpha=6.0)
+    got = unisphere.measure(pts, **kw)
+    assert set(got) == set(expected)
+    assert as_lists(got) == expected
+    assert json.loads(unisphere.measure(pts, as_json=True, **kw)) == expected
+    # Lists of numbers came back as arrays.
+    assert isinstance(got["voronoi"]["defects"], np.ndarray)
+    assert got["voronoi"]["defects"].dtype == np.int64
+    if extra:
+        assert isinstance(got["structure_factor"]["s"], np.ndarray)
+        assert got["structure_factor"]["s"].dtype == np.float64
+
+
+def test_devices_equal_cli(cli):
+    expected = json.loads(cli("devices", "--json").stdout)["adapters"]
+    assert unisphere.devices() == expected

@@ -1,0 +1,348 @@
+"""unisphere: the most uniform distributions of points on the unit sphere.
+
+Generators, optimizers under the paper's pair potentials (CPU and GPU) and the uniformity
+measures of Del Bono, Nicoletti & Ricci-Tersenghi, "The most uniform distribution of points
+on the sphere", with numpy float64 (N, 3) arrays in and out. The paper's best set:
+
+>>> import unisphere
+>>> start = unisphere.lp(4, 4)                           # 482 lattice points
+>>> res = unisphere.optimize(start, potential="v3", alpha=7.0)
+>>> res.stop
+'converged'
+>>> int(unisphere.measure(res.points)["voronoi"]["counts"]["5"])
+12
+
+Points given to `optimize`, `measure` and `energy` are checked as the command line checks a
+point file: an (N, 3) array of float64 or float32 (any strides), finite, no zero vectors, no
+two points closer than 1e-12; points off the sphere by more than 1e-9 are normalized with a
+`UserWarning`. Bad input raises `ValueError` in the command line's words; what the machine
+cannot do (no GPU, …) raises `RuntimeError`. Long calls release the GIL; Ctrl-C stops
+`optimize` at its next step (see its docstring).
+"""
+
+from __future__ import annotations
+
+import json as _json
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional, Union
+
+import numpy as _np
+
+from . import _unisphere
+
+__all__ = [
+    "lp",
+    "pcs",
+    "healpix",
+    "ieap",
+    "spiral",
+    "fibonacci",
+    "random",
+    "optimize",
+    "OptimizeResult",
+    "measure",
+    "energy",
+    "devices",
+    "check_points",
+    "NORM_TOLERANCE",
+    "DUPLICATE_TOLERANCE",
+]
+
+#: Points farther than this from the unit sphere are normalized, with a warning.
+NORM_TOLERANCE: float = _unisphere.NORM_TOLERANCE
+#: Two points closer than this (chord) are duplicates.
+DUPLICATE_TOLERANCE: float = _unisphere.DUPLICATE_TOLERANCE
+
+ArrayLike = Any
+
+
+def _points(points: ArrayLike) -> _np.ndarray:
+    """An (N, 3) C-contiguous float64 array from `points`, or ValueError in the words the
+    command line uses for a .npy file (shape, then dtype)."""
+    arr = points if isinstance(points, _np.ndarray) else _np.asarray(points, dtype=_np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        shape = ", ".join(str(s) for s in arr.shape)
+        raise ValueError(f"points: expected an array of shape (N, 3), found [{shape}]")
+    if arr.dtype not in (_np.float64, _np.float32):
+        raise ValueError(f"points: dtype {arr.dtype.str} is not supported; use float64 or float32")
+    # float32 widens exactly; strided and Fortran-ordered views are copied.
+    return _np.ascontiguousarray(arr, dtype=_np.float64)
+
+
+def check_points(points: ArrayLike) -> _np.ndarray:
+    """Checks `points` as `optimize` and `measure` do and returns them as a new float64
+    (N, 3) array, normalized where they were off the sphere (with a `UserWarning`).
+
+    Raises ValueError for a wrong shape or dtype, non-finite coordinates, zero vectors and
+    duplicate points, with the command line's messages ("points: point 3: …").
+    """
+    return _unisphere.check_points(_points(points))
+
+
+# Generators -------------------------------------------------------------------------------
+
+
+def lp(m: int, n: int) -> _np.ndarray:
+    """Icosadeltahedral lattice points LP(m, n): 10(m² + mn + n²) + 2 points, exactly 12 of
+    them five-fold. Needs m ≥ 1 and 0 ≤ n ≤ m. `lp(10, 10)` followed by
+    `optimize(..., potential="v3", alpha=7)` is the paper's best set (N = 3002)."""
+    return _unisphere.lp(m, n)
+
+
+def pcs(n: int) -> _np.ndarray:
+    """Polar Coordinates Subdivision with parameter n (e.g. 484 points for n = 21); no poles."""
+    return _unisphere.pcs(n)
+
+
+def healpix(nside: int, nested: bool = False) -> _np.ndarray:
+    """HEALPix pixel centres, 12·nside² points, in RING order (or NESTED: nside a power of
+    2); equal to healpy's `pix2vec(nside, range(12*nside**2), nest=nested)`."""
+    return _unisphere.healpix(nside, nested)
+
+
+def ieap(res: int) -> _np.ndarray:
+    """Tegmark's icosahedron equal-area pixelization: 40·res·(res − 1) + 12 points."""
+    return _unisphere.ieap(res)
+
+
+def spiral(count: int) -> _np.ndarray:
+    """The generalized spiral of Rakhmanov, Saff & Zhou, any count."""
+    return _unisphere.spiral(count)
+
+
+def fibonacci(count: int) -> _np.ndarray:
+    """Golden-angle (Fibonacci) points, any count."""
+    return _unisphere.fibonacci(count)
+
+
+def random(count: int, seed: int = 0) -> _np.ndarray:
+    """Uniform random points, reproducible from `seed` (the same as
+    `unisphere generate random --count COUNT --seed SEED`)."""
+    return _unisphere.random(count, seed)
+
+
+# Optimize ---------------------------------------------------------------------------------
+
+
+@dataclass
+class OptimizeResult:
+    """What `optimize` returns.
+
+    points: the optimized (N, 3) float64 array (the best so far when `stop` is "interrupted").
+    energy: E = Σ_{i<j} V(r_ij) at `points`.
+    grad: the relative gradient max_i |∇_t E_i| / mean_i |∇E_i| reached.
+    stop: "converged" (grad ≤ gtol), "max-steps", "stalled" (the energy stopped falling
+        within f64 rounding above gtol) or "interrupted" (Ctrl-C).
+    steps, evaluations, seconds: the work done.
+    backend: what ran ("cpu-f64-simd (avx2)", "gpu (…)", with "→ f64" phases).
+    trace: with `trace=True`, a dict of numpy arrays, one entry per accepted step: step,
+        energy, grad, step_size, evaluations, seconds; else None.
+    """
+
+    points: _np.ndarray
+    energy: float
+    grad: float
+    stop: str
+    steps: int
+    evaluations: int
+    seconds: float
+    backend: str
+    trace: Optional[Dict[str, _np.ndarray]] = field(default=None, repr=False)
+
+    @property
+    def converged(self) -> bool:
+        """True when the run reached gtol, and only then."""
+        return self.stop == "converged"
+
+
+def optimize(
+    points: ArrayLike,
+    potential: str = "v3",
+    alpha: Optional[float] = None,
+    method: str = "lbfgs",
+    backend: str = "auto",
+    gtol: float = 1e-6,
+    max_steps: int = 10_000,
+    r0: Optional[float] = None,
+    *,
+    restarts: int = 1,
+    seed: int = 1,
+    polish: bool = True,
+    trace: bool = False,
+    adapter: Optional[str] = None,
+) -> OptimizeResult:
+    """Moves `points` downhill in the energy E = Σ_{i<j} V(r_ij) on the unit sphere.
+
+    The same run as `unisphere optimize -i FILE -p POTENTIAL -a ALPHA --method METHOD
+    --backend BACKEND --gtol GTOL --max-steps MAX_STEPS`: the same points, bit for bit.
+
+    Parameters
+    ----------
+    points : (N, 3) array of float64 or float32, N ≥ 2
+        The start (checked and normalized as by `check_points`).
+    potential : "v1" | "v2" | "v3" | "v4" | "coulomb" | "riesz"
+        v1 = r^−α, v2 = e^(−r/r0) r^−α, v3 = (r0/r)^α, v4 = (r0/r)^α e^(−r/r0), coulomb = 1/r,
+        riesz = r^−s with s = alpha. r is the chord. The paper's best: v3 with α = 7.
+    alpha : float, optional
+        The exponent: 7 when omitted for v1–v4, required for riesz, 1 (only) for coulomb.
+    method : "lbfgs" | "gd"
+        lbfgs reaches the minima in far fewer evaluations; gd is the paper's projected
+        gradient descent with an adaptive step.
+    backend : "auto" | "cpu-f64-simd" | "cpu" | "gpu" | "cpu-f64"
+        auto: a hardware GPU if present, else cpu-f64-simd. cpu and gpu compute pair terms
+        in f32 and finish in f64 (unless polish=False).
+    gtol : float
+        Converged when max_i |∇_t E_i| / mean_i |∇E_i| ≤ gtol.
+    max_steps : int
+        The step limit (all phases together).
+    r0 : float, optional
+        The length scale of v2–v4; default √(16η/N), η = π/√12.
+    restarts, seed : int
+        Best of `restarts` runs: the given start, then random starts with seeds seed, seed+1, …
+    polish : bool
+        Finish f32 runs (cpu, gpu) in f64; False can stop above gtol.
+    trace : bool
+        Record every accepted step in `OptimizeResult.trace`.
+    adapter : str, optional
+        The GPU adapter (a part of its name; default: WGPU_ADAPTER_NAME). See `devices()`.
+
+    Returns
+    -------
+    OptimizeResult with .points, .energy, .grad, .stop, .steps (and .trace).
+
+    Ctrl-C
+    ------
+    The GIL is released while it runs, and Python's signal handlers are polled every
+    100 ms. On Ctrl-C the run ends at its next step and the KeyboardInterrupt is raised with
+    the best points so far attached: `except KeyboardInterrupt as e: e.result.points`
+    (`e.result.stop == "interrupted"`). Another exception raised by a signal handler is
+    re-raised the same way.
+
+    Raises
+    ------
+    ValueError: bad points or settings (the library's message, e.g. "gtol must be a finite
+        number ≥ 0, got -1"). RuntimeError: no GPU for backend="gpu", a non-finite energy, …
+    """
+    d = _unisphere.optimize(
+        _points(points),
+        potential,
+        None if alpha is None else float(alpha),
+        None if r0 is None else float(r0),
+        method,
+        backend,
+        float(gtol),
+        int(max_steps),
+        int(restarts),
+        int(seed),
+        bool(polish),
+        bool(trace),
+        adapter,
+    )
+    raised = d.pop("raised")
+    result = OptimizeResult(**d)
+    if raised is not None:
+        raised.result = result
+        raise raised
+    return result
+
+
+# Measure ----------------------------------------------------------------------------------
+
+
+def _arrays(value: Any) -> Any:
+    """The JSON report with every list of numbers as a numpy array (int64 when all are
+    integers, else float64; nulls, i.e. NaN in the JSON, become nan)."""
+    if isinstance(value, dict):
+        return {k: _arrays(v) for k, v in value.items()}
+    if isinstance(value, list):
+        nums = all(
+            (isinstance(x, (int, float)) and not isinstance(x, bool)) or x is None for x in value
+        )
+        if nums and any(x is not None for x in value):
+            if all(isinstance(x, int) and not isinstance(x, bool) for x in value):
+                return _np.array(value, dtype=_np.int64)
+            return _np.array([_np.nan if x is None else x for x in value], dtype=_np.float64)
+        if not value:
+            return _np.array([], dtype=_np.float64)
+        return [_arrays(x) for x in value]
+    return value
+
+
+def measure(
+    points: ArrayLike,
+    lmax: Optional[int] = None,
+    caps: Optional[int] = None,
+    *,
+    nu: int = 100,
+    seed: int = 1,
+    energies: Optional[bool] = None,
+    riesz: Optional[float] = None,
+    potential: Optional[str] = None,
+    alpha: Optional[float] = None,
+    r0: Optional[float] = None,
+    as_json: bool = False,
+) -> Union[Dict[str, Any], str]:
+    """Every uniformity measure of the paper, exact in f64.
+
+    Returns a dict with the keys of `unisphere measure --json` (n, first_peak, separation,
+    voronoi, energy, and structure_factor / cap_variance when asked for), with numpy arrays
+    where the JSON has lists of numbers (e.g. voronoi.defects, structure_factor.s). JSON
+    object keys stay strings: `r["voronoi"]["counts"]["5"]` is the number of five-fold cells.
+    `as_json=True` returns the JSON text itself.
+
+    Parameters
+    ----------
+    points : (N, 3) array of float64 or float32
+    lmax : int, optional
+        Also the structure factor S(ℓ) for ℓ ≤ lmax (O(N·lmax²)).
+    caps : int, optional
+        Also the spherical cap variance σ²(θ) by Monte Carlo over this many random cap
+        centres (the paper used 20000), with seed `seed`.
+    nu : int
+        ν of the separation ratio R.
+    energies : bool, optional
+        The all-pairs energies (Coulomb, log, …): True always, False never, None up to
+        N = 20000.
+    riesz : float, optional
+        Also the Riesz s-energy Σ r^−s.
+    potential, alpha, r0 : optional
+        Also the energy of this potential (as in `optimize`).
+    """
+    text = _unisphere.measure_json(
+        _points(points),
+        int(nu),
+        None if lmax is None else int(lmax),
+        None if caps is None else int(caps),
+        int(seed),
+        energies,
+        None if riesz is None else float(riesz),
+        potential,
+        None if alpha is None else float(alpha),
+        None if r0 is None else float(r0),
+    )
+    return text if as_json else _arrays(_json.loads(text))
+
+
+def energy(
+    points: ArrayLike,
+    potential: str = "v3",
+    alpha: Optional[float] = None,
+    r0: Optional[float] = None,
+) -> float:
+    """E = Σ_{i<j} V(r_ij) of `points` under a potential (as in `optimize`), all pairs in
+    f64 with compensated sums (the reference every backend is checked against)."""
+    e, _ = _unisphere.energy(
+        _points(points),
+        potential,
+        None if alpha is None else float(alpha),
+        None if r0 is None else float(r0),
+    )
+    return e
+
+
+def devices() -> List[Dict[str, Any]]:
+    """The GPU adapters wgpu finds (as `unisphere devices --json` lists them): name,
+    backend, device_type, driver, shader_f64, max_points, … An empty list means no GPU:
+    install a Vulkan driver (Debian/Ubuntu: mesa-vulkan-drivers for lavapipe on the CPU).
+    WGPU_BACKEND=vulkan|metal|dx12 limits the APIs searched."""
+    return _json.loads(_unisphere.devices_json())

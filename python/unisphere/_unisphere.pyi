@@ -1,0 +1,51 @@
+# Types of the native module. The public API is in __init__.py; these take C-contiguous
+# float64 (N, 3) arrays (unisphere._points makes them).
+from typing import Any, Dict, Optional, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+Points = npt.NDArray[np.float64]
+
+NORM_TOLERANCE: float
+DUPLICATE_TOLERANCE: float
+
+def lp(m: int, n: int) -> Points: ...
+def pcs(n: int) -> Points: ...
+def healpix(nside: int, nested: bool) -> Points: ...
+def ieap(res: int) -> Points: ...
+def spiral(count: int) -> Points: ...
+def fibonacci(count: int) -> Points: ...
+def random(count: int, seed: int) -> Points: ...
+def check_points(points: Points) -> Points: ...
+def optimize(
+    points: Points,
+    potential_name: str,
+    alpha: Optional[float],
+    r0: Optional[float],
+    method_name: str,
+    backend_name: str,
+    gtol: float,
+    max_steps: int,
+    restarts: int,
+    seed: int,
+    polish: bool,
+    trace: bool,
+    adapter: Optional[str],
+) -> Dict[str, Any]: ...
+def measure_json(
+    points: Points,
+    nu: int,
+    lmax: Optional[int],
+    caps: Optional[int],
+    seed: int,
+    energies: Optional[bool],
+    riesz: Optional[float],
+    potential_name: Optional[str],
+    alpha: Optional[float],
+    r0: Optional[float],
+) -> str: ...
+def energy(
+    points: Points, potential_name: str, alpha: Optional[float], r0: Optional[float]
+) -> Tuple[float, float]: ...
+def devices_json() -> str: ...
