@@ -57,9 +57,14 @@ fn points_from(py: Python<'_>, arr: &PyReadonlyArray2<'_, f64>) -> PyResult<Poin
     if view.nrows() == 0 {
         return Err(value_error("points: no points: the array is empty"));
     }
-    let rows: Vec<[f64; 3]> = view.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
-    let (set, report) =
-        py.detach(|| validate_rows(&rows)).map_err(|m| value_error(format!("points: {m}")))?;
+    let rows: Vec<[f64; 3]> = view
+        .rows()
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2]])
+        .collect();
+    let (set, report) = py
+        .detach(|| validate_rows(&rows))
+        .map_err(|m| value_error(format!("points: {m}")))?;
     if report.normalized > 0 {
         let msg = format!(
             "points: normalized {} points that were off the unit sphere by more than {:e}",
@@ -87,12 +92,7 @@ fn kind(name: &str) -> PyResult<Kind> {
     })
 }
 
-fn potential(
-    name: &str,
-    alpha: Option<f64>,
-    r0: Option<f64>,
-    n: usize,
-) -> PyResult<Potential> {
+fn potential(name: &str, alpha: Option<f64>, r0: Option<f64>, n: usize) -> PyResult<Potential> {
     Potential::new(kind(name)?, alpha, r0, n).map_err(|e| to_py(e.into()))
 }
 
@@ -138,13 +138,17 @@ fn gpu_options(adapter: Option<String>) -> GpuOptions {
 
 #[pyfunction]
 fn lp<'py>(py: Python<'py>, m: u32, n: u32) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let set = py.detach(|| generate::lp(m, n)).map_err(|e| to_py(e.into()))?;
+    let set = py
+        .detach(|| generate::lp(m, n))
+        .map_err(|e| to_py(e.into()))?;
     to_array(py, &set)
 }
 
 #[pyfunction]
 fn pcs<'py>(py: Python<'py>, n: u32) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let set = py.detach(|| generate::pcs(n)).map_err(|e| to_py(e.into()))?;
+    let set = py
+        .detach(|| generate::pcs(n))
+        .map_err(|e| to_py(e.into()))?;
     to_array(py, &set)
 }
 
@@ -158,19 +162,25 @@ fn healpix<'py>(py: Python<'py>, nside: u32, nested: bool) -> PyResult<Bound<'py
 
 #[pyfunction]
 fn ieap<'py>(py: Python<'py>, res: u32) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let set = py.detach(|| generate::ieap(res)).map_err(|e| to_py(e.into()))?;
+    let set = py
+        .detach(|| generate::ieap(res))
+        .map_err(|e| to_py(e.into()))?;
     to_array(py, &set)
 }
 
 #[pyfunction]
 fn spiral<'py>(py: Python<'py>, count: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let set = py.detach(|| generate::spiral(count)).map_err(|e| to_py(e.into()))?;
+    let set = py
+        .detach(|| generate::spiral(count))
+        .map_err(|e| to_py(e.into()))?;
     to_array(py, &set)
 }
 
 #[pyfunction]
 fn fibonacci<'py>(py: Python<'py>, count: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let set = py.detach(|| generate::fibonacci(count)).map_err(|e| to_py(e.into()))?;
+    let set = py
+        .detach(|| generate::fibonacci(count))
+        .map_err(|e| to_py(e.into()))?;
     to_array(py, &set)
 }
 
@@ -271,14 +281,16 @@ fn optimize<'py>(
     if trace {
         let t = PyDict::new(py);
         let col = |f: fn(&TraceRow) -> f64| out.trace.iter().map(f).collect::<Vec<f64>>();
-        let icol = |f: fn(&TraceRow) -> usize| {
-            out.trace.iter().map(|r| f(r) as u64).collect::<Vec<u64>>()
-        };
+        let icol =
+            |f: fn(&TraceRow) -> usize| out.trace.iter().map(|r| f(r) as u64).collect::<Vec<u64>>();
         t.set_item("step", PyArray1::from_vec(py, icol(|r| r.step)))?;
         t.set_item("energy", PyArray1::from_vec(py, col(|r| r.energy)))?;
         t.set_item("grad", PyArray1::from_vec(py, col(|r| r.grad)))?;
         t.set_item("step_size", PyArray1::from_vec(py, col(|r| r.step_size)))?;
-        t.set_item("evaluations", PyArray1::from_vec(py, icol(|r| r.evaluations)))?;
+        t.set_item(
+            "evaluations",
+            PyArray1::from_vec(py, icol(|r| r.evaluations)),
+        )?;
         t.set_item("seconds", PyArray1::from_vec(py, col(|r| r.seconds)))?;
         d.set_item("trace", t)?;
     } else {
