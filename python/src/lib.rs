@@ -371,6 +371,176 @@ fn check_points<'py>(
     to_array(py, &set)
 }
 
+/// Runs a sweep grid one case after another on this thread (Ctrl-C is polled between and
+/// inside cases); returns {"rows": the rows as JSON (a sweep's .jsonl, as one list),
+/// "points": the optimized sets or None, "raised": the exception a signal handler raised}.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (sizes, potentials, alphas, methods, noises, pre_gd, repeats, seed, backend_name, gtol, max_steps, nu, keep_points, adapter))]
+fn sweep<'py>(
+    py: Python<'py>,
+    sizes: Vec<(String, u64, Option<u64>)>,
+    potentials: Vec<String>,
+    alphas: Vec<f64>,
+    methods: Vec<String>,
+    noises: Vec<f64>,
+    pre_gd: bool,
+    repeats: usize,
+    seed: u64,
+    backend_name: &str,
+    gtol: f64,
+    max_steps: usize,
+    nu: usize,
+    keep_points: bool,
+    adapter: Option<String>,
+) -> PyResult<Bound<'py, PyDict>> {
+    use unisphere::experiments::sweep::{run_case, Grid, Settings, Size};
+    let sizes = sizes
+        .into_iter()
+        .map(|(family, m, n)| {
+            Size::from_params(&family.to_ascii_lowercase(), m, n).ok_or_else(|| {
+                value_error(format!(
+                    "sizes: ({family:?}, {m}, {n:?}) is not a size: use (\"lp\", m, n), or \
+                     (family, parameter) for ieap (res), pcs (n), healpix (nside), spiral, \
+                     fibonacci, random (count)"
+                ))
+            })
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let grid = Grid {
+        sizes,
+        potentials: potentials
+            .iter()
+            .map(|p| kind(p))
+            .collect::<PyResult<_>>()?,
+        alphas,
+        methods: methods.iter().map(|m| method(m)).collect::<PyResult<_>>()?,
+        noises,
+        pre_gd,
+        repeats,
+        seed,
+    };
+    let settings = Settings {
+        backend: backend_kind(backend_name)?,
+        gpu: gpu_options(adapter),
+        options: opt::Options {
+            gtol,
+            max_steps,
+            ..opt::Options::default()
+        },
+        nu,
+    };
+    let cases = grid.cases();
+    let (rows, sets, raised) = py
+        .detach(|| -> Result<_, Error> {
+            let obs = SignalObserver {
+                last: Cell::new(Instant::now()),
+                raised: RefCell::new(None),
+            };
+            let (mut rows, mut sets) = (Vec::new(), Vec::new());
+            for case in &cases {
+                // None: interrupted inside the case.
+                let Some((row, set)) = run_case(case, &settings, &obs)? else {
+                    break;
+                };
+                rows.push(row);
+                if keep_points {
+                    sets.push(set);
+                }
+                if obs.stop_requested() {
+                    break;
+                }
+            }
+            Ok((rows, sets, obs.raised.into_inner()))
+        })
+        .map_err(to_py)?;
+    let d = PyDict::new(py);
+    d.set_item(
+        "rows",
+        serde_json::to_string(&rows).expect("rows serialize"),
+    )?;
+    if keep_points {
+        let list = sets
+            .iter()
+            .map(|s| to_array(py, s))
+            .collect::<PyResult<Vec<_>>>()?;
+        d.set_item("points", list)?;
+    } else {
+        d.set_item("points", py.None())?;
+    }
+    match raised {
+        Some(e) => d.set_item("raised", e.into_value(py))?,
+        None => d.set_item("raised", py.None())?,
+    }
+    Ok(d)
+}
+
+fn fit_error(e: unisphere::experiments::fit::FitError) -> PyErr {
+    value_error(e.to_string())
+}
+
+/// One least-squares fit (Levenberg–Marquardt) of a model to (x, y), as JSON.
+#[pyfunction]
+fn fit_json(model: &str, x: Vec<f64>, y: Vec<f64>) -> PyResult<String> {
+    use unisphere::experiments::fit::{fit, Model};
+    let model = match model.to_ascii_lowercase().replace('_', "-").as_str() {
+        "sigmoid" => Model::Sigmoid,
+        "inverse-sqrt" => Model::InverseSqrt,
+        "exponential" => Model::Exponential,
+        _ => {
+            return Err(value_error(format!(
+                "model must be sigmoid, inverse-sqrt or exponential; got {model:?}"
+            )))
+        }
+    };
+    if x.len() != y.len() {
+        return Err(value_error(format!(
+            "x and y must have the same length, got {} and {}",
+            x.len(),
+            y.len()
+        )));
+    }
+    let f = fit(model, &x, &y).map_err(fit_error)?;
+    let mut v = serde_json::to_value(&f).expect("fits serialize");
+    v["names"] = serde_json::json!(model.names());
+    Ok(unisphere::report::json(&v))
+}
+
+/// The paper's fits on sweep rows (given as the JSON of a list of rows), as `fit --json`.
+#[pyfunction]
+#[pyo3(signature = (rows_json, column, family, potential_name, method_name))]
+fn paper_fits_json(
+    py: Python<'_>,
+    rows_json: &str,
+    column: &str,
+    family: Option<String>,
+    potential_name: Option<&str>,
+    method_name: Option<&str>,
+) -> PyResult<String> {
+    use unisphere::experiments::fit::{paper_fits, Column, Selection};
+    use unisphere::experiments::sweep::Row;
+    let rows: Vec<Row> = serde_json::from_str(rows_json)
+        .map_err(|e| value_error(format!("rows: not sweep rows: {e}")))?;
+    let column = match column.to_ascii_lowercase().replace('-', "_").as_str() {
+        "fp_std_over_mean" => Column::FpStdOverMean,
+        "fp_std" => Column::FpStd,
+        "fp_mean_minus_min" => Column::FpMeanMinusMin,
+        "fp_mean" => Column::FpMean,
+        _ => return Err(value_error(format!(
+            "column must be fp_std_over_mean, fp_std, fp_mean_minus_min or fp_mean; got {column:?}"
+        ))),
+    };
+    let sel = Selection {
+        family,
+        potential: potential_name.map(kind).transpose()?,
+        method: method_name.map(method).transpose()?,
+    };
+    let fits = py
+        .detach(|| paper_fits(&rows, column, &sel))
+        .map_err(fit_error)?;
+    Ok(unisphere::report::json(&fits))
+}
+
 #[pymodule]
 fn _unisphere(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lp, m)?)?;
@@ -385,6 +555,9 @@ fn _unisphere(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(energy, m)?)?;
     m.add_function(wrap_pyfunction!(devices_json, m)?)?;
     m.add_function(wrap_pyfunction!(check_points, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_json, m)?)?;
+    m.add_function(wrap_pyfunction!(paper_fits_json, m)?)?;
     m.add("NORM_TOLERANCE", NORM_TOLERANCE)?;
     m.add(
         "DUPLICATE_TOLERANCE",

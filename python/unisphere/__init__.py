@@ -43,6 +43,9 @@ __all__ = [
     "measure",
     "energy",
     "devices",
+    "sweep",
+    "fit",
+    "paper_fits",
     "check_points",
     "NORM_TOLERANCE",
     "DUPLICATE_TOLERANCE",
@@ -346,3 +349,113 @@ def devices() -> List[Dict[str, Any]]:
     install a Vulkan driver (Debian/Ubuntu: mesa-vulkan-drivers for lavapipe on the CPU).
     WGPU_BACKEND=vulkan|metal|dx12 limits the APIs searched."""
     return _json.loads(_unisphere.devices_json())
+
+
+# Experiments ------------------------------------------------------------------------------
+
+
+def _size(size: Any) -> tuple:
+    size = tuple(size)
+    if len(size) == 3:
+        return (str(size[0]), int(size[1]), int(size[2]))
+    if len(size) == 2:
+        return (str(size[0]), int(size[1]), None)
+    raise ValueError(
+        f"sizes: {size!r} is not a size: use (\"lp\", m, n), or (family, parameter) for "
+        "ieap (res), pcs (n), healpix (nside), spiral, fibonacci, random (count)"
+    )
+
+
+def _listed(value: Any, convert) -> list:
+    if isinstance(value, (str, int, float)):
+        value = [value]
+    return [convert(v) for v in value]
+
+
+def sweep(
+    sizes: Any,
+    potentials: Any = ("v3",),
+    alphas: Any = (7.0,),
+    methods: Any = ("lbfgs",),
+    noises: Any = (0.0,),
+    *,
+    pre_gd: bool = False,
+    repeats: int = 1,
+    seed: int = 1,
+    backend: str = "auto",
+    gtol: float = 1e-6,
+    max_steps: int = 10_000,
+    nu: int = 100,
+    points: bool = False,
+    adapter: Optional[str] = None,
+) -> List[Dict[str, Any]]:
+    """A grid of optimizations, each measured: the rows of `unisphere sweep … -o t.jsonl`.
+
+    sizes: a list of ("lp", m, n), ("ieap", res), ("pcs", n), ("healpix", nside),
+    ("spiral", count), ("fibonacci", count) or ("random", count). The grid is sizes ×
+    potentials × alphas (coulomb takes α = 1 only) × methods × noises × repeats; noise S
+    perturbs each start by Gaussian noise of std S·r0 (after a first optimization with
+    pre_gd=True); repeat k uses seed seed + k. Cases run one after another on this thread
+    (each optimization uses every core through the backend).
+
+    Returns one dict per case (family, m, n, n_points, potential, alpha, …, energy,
+    rel_grad, stop, steps, seconds, fp_* of the first peak, r, v5, v6, v7, start_fp_*, …);
+    with points=True each row also has "points", the optimized (N, 3) array.
+
+    Ctrl-C stops at the next step and raises KeyboardInterrupt with the finished rows on
+    it as `e.rows`.
+    """
+    d = _unisphere.sweep(
+        [_size(s) for s in sizes],
+        _listed(potentials, str),
+        _listed(alphas, float),
+        _listed(methods, str),
+        _listed(noises, float),
+        bool(pre_gd),
+        int(repeats),
+        int(seed),
+        backend,
+        float(gtol),
+        int(max_steps),
+        int(nu),
+        bool(points),
+        adapter,
+    )
+    rows = _json.loads(d["rows"])
+    if d["points"] is not None:
+        for row, pts in zip(rows, d["points"]):
+            row["points"] = pts
+    if d["raised"] is not None:
+        d["raised"].rows = rows
+        raise d["raised"]
+    return rows
+
+
+def fit(model: str, x: ArrayLike, y: ArrayLike) -> Dict[str, Any]:
+    """A least-squares fit (Levenberg–Marquardt) of one of the paper's models to (x, y).
+
+    model: "sigmoid" y = C + B·[1 − S(x − A)], S(t) = 1/(1 + e^(−t)) (params A, B, C);
+    "inverse-sqrt" y = a + c/√x (a, c); "exponential" y = c∞ + d·e^(−x/τ).
+    Returns {"model", "names", "params", "errors" (standard errors from s²(JᵀJ)⁻¹, None
+    where the data determine a parameter exactly), "residuals", "rss", "dof"}, with numpy
+    arrays for params and residuals. ValueError when the data cannot be fitted.
+    """
+    xs = _np.asarray(x, dtype=_np.float64).ravel().tolist()
+    ys = _np.asarray(y, dtype=_np.float64).ravel().tolist()
+    return _arrays(_json.loads(_unisphere.fit_json(model, xs, ys)))
+
+
+def paper_fits(
+    rows: List[Dict[str, Any]],
+    column: str = "fp_std_over_mean",
+    *,
+    family: Optional[str] = None,
+    potential: Optional[str] = None,
+    method: Optional[str] = None,
+) -> Dict[str, Any]:
+    """The paper's fits on sweep rows (from `sweep`), as `unisphere fit -i TABLE --json`:
+    the sigmoid in α per N, a + c/√N per α, the α → ∞ and N → ∞ extrapolations. Rows with
+    noise or whose run did not converge are left out (said in "notes")."""
+    clean = [{k: v for k, v in r.items() if k != "points"} for r in rows]
+    text = _unisphere.paper_fits_json(_json.dumps(clean), column, family, potential, method)
+    return _arrays(_json.loads(text))

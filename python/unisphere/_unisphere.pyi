@@ -1,6 +1,6 @@
 # Types of the native module. The public API is in __init__.py; these take C-contiguous
 # float64 (N, 3) arrays (unisphere._points makes them).
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -49,3 +49,27 @@ def energy(
     points: Points, potential_name: str, alpha: Optional[float], r0: Optional[float]
 ) -> Tuple[float, float]: ...
 def devices_json() -> str: ...
+def sweep(
+    sizes: List[Tuple[str, int, Optional[int]]],
+    potentials: List[str],
+    alphas: List[float],
+    methods: List[str],
+    noises: List[float],
+    pre_gd: bool,
+    repeats: int,
+    seed: int,
+    backend_name: str,
+    gtol: float,
+    max_steps: int,
+    nu: int,
+    keep_points: bool,
+    adapter: Optional[str],
+) -> Dict[str, Any]: ...
+def fit_json(model: str, x: List[float], y: List[float]) -> str: ...
+def paper_fits_json(
+    rows_json: str,
+    column: str,
+    family: Optional[str],
+    potential_name: Optional[str],
+    method_name: Optional[str],
+) -> str: ...
