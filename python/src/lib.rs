@@ -526,9 +526,11 @@ fn paper_fits_json(
         "fp_std" => Column::FpStd,
         "fp_mean_minus_min" => Column::FpMeanMinusMin,
         "fp_mean" => Column::FpMean,
-        _ => return Err(value_error(format!(
+        _ => {
+            return Err(value_error(format!(
             "column must be fp_std_over_mean, fp_std, fp_mean_minus_min or fp_mean; got {column:?}"
-        ))),
+        )))
+        }
     };
     let sel = Selection {
         family,

@@ -132,7 +132,8 @@ class OptimizeResult:
     """What `optimize` returns.
 
     points: the optimized (N, 3) float64 array (the best so far when `stop` is "interrupted").
-    energy: E = Σ_{i<j} V(r_ij) at `points`.
+    energy: E = Σ_{i<j} V(r_ij) at `points`, by the backend (in f64 once an f32 run is
+        polished; `energy(points, …)` recomputes it with the f64 reference).
     grad: the relative gradient max_i |∇_t E_i| / mean_i |∇E_i| reached.
     stop: "converged" (grad ≤ gtol), "max-steps", "stalled" (the energy stopped falling
         within f64 rounding above gtol) or "interrupted" (Ctrl-C).
