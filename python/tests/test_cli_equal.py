@@ -91,8 +91,20 @@ def test_measure_equals_cli(cli, tmp_path, extra):
         kw = dict(lmax=12, caps=300, seed=5, riesz=2.5, potential="v3", alpha=6.0)
     got = unisphere.measure(pts, **kw)
     assert set(got) == set(expected)
-    assert as_lists(got) == expected
-    assert json.loads(unisphere.measure(pts, as_json=True, **kw)) == expected
+    # S(ℓ) and the Legendre cap variance are summed by rayon's fold/reduce, whose order
+    # follows the work stealing: the CLI itself differs from run to run by ~1e-17 there
+    # (a few ulp). Those two are compared to 1e-15; everything else bit for bit.
+    varying = [("structure_factor", "s"), ("cap_variance", "legendre")]
+    plain, want = as_lists(got), json.loads(json.dumps(expected))
+    for k, sub in varying:
+        if k in want:
+            np.testing.assert_allclose(plain[k].pop(sub), want[k].pop(sub), rtol=0, atol=1e-15)
+    assert plain == want
+    text = json.loads(unisphere.measure(pts, as_json=True, **kw))
+    for k, sub in varying:
+        if k in text:
+            np.testing.assert_allclose(text[k].pop(sub), got[k][sub], rtol=0, atol=1e-15)
+    assert text == want
     # Lists of numbers came back as arrays.
     assert isinstance(got["voronoi"]["defects"], np.ndarray)
     assert got["voronoi"]["defects"].dtype == np.int64
