@@ -50,11 +50,13 @@ pub fn structure_factor(pts: &[DVec3], lmax: usize) -> Vec<f64> {
     let idx = |l: usize, m: usize| l * (l + 1) / 2 + m;
     let size = idx(lmax, lmax) + 1;
     // a_ℓm = Σ_i P̃_ℓm(cos θ_i) e^{imφ_i}, kept as (re, im).
-    let (re, im) = pts
-        .par_iter()
-        .fold(
-            || (vec![0.0; size], vec![0.0; size], vec![0.0; size]),
-            |(mut re, mut im, mut plm), &p| {
+    // Fixed parts added in order: the same bits whatever the thread schedule.
+    let chunk = n.div_ceil(64).max(1);
+    let parts: Vec<(Vec<f64>, Vec<f64>)> = pts
+        .par_chunks(chunk)
+        .map(|part| {
+            let zero = (vec![0.0; size], vec![0.0; size], vec![0.0; size]);
+            let (re, im, _) = part.iter().fold(zero, |(mut re, mut im, mut plm), &p| {
                 let (ct, st) = (p.z.clamp(-1.0, 1.0), (p.x * p.x + p.y * p.y).sqrt());
                 let phi = p.y.atan2(p.x);
                 // P̃_mm, then upwards in ℓ for each m.
@@ -81,18 +83,18 @@ pub fn structure_factor(pts: &[DVec3], lmax: usize) -> Vec<f64> {
                     }
                 }
                 (re, im, plm)
-            },
-        )
-        .map(|(re, im, _)| (re, im))
-        .reduce(
-            || (vec![0.0; size], vec![0.0; size]),
-            |(a, b), (c, d)| {
-                (
-                    a.iter().zip(&c).map(|(x, y)| x + y).collect(),
-                    b.iter().zip(&d).map(|(x, y)| x + y).collect(),
-                )
-            },
-        );
+            });
+            (re, im)
+        })
+        .collect();
+    let (re, im) = parts
+        .into_iter()
+        .fold((vec![0.0; size], vec![0.0; size]), |(a, b), (c, d)| {
+            (
+                a.iter().zip(&c).map(|(x, y)| x + y).collect(),
+                b.iter().zip(&d).map(|(x, y)| x + y).collect(),
+            )
+        });
     (0..=lmax)
         .map(|l| {
             let mut s = re[idx(l, 0)].powi(2) + im[idx(l, 0)].powi(2);
