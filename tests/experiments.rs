@@ -226,6 +226,17 @@ fn resume_and_merge() {
         r.seconds = 0.0;
     }
     assert_eq!(merged, single);
+    // --alpha-max leaves the larger α out of every fit.
+    use unisphere::experiments::fit::{paper_fits, Column, Selection};
+    let sel = Selection {
+        alpha_max: Some(1.0),
+        ..Selection::default()
+    };
+    let fits = paper_fits(&merged, Column::FpStdOverMean, &sel).unwrap();
+    assert_eq!(fits.n_fit.len(), 1);
+    assert_eq!(fits.n_fit[0].alpha, 1.0);
+    let all = paper_fits(&merged, Column::FpStdOverMean, &Selection::default()).unwrap();
+    assert_eq!(all.n_fit.len(), 2);
 }
 
 /// Before projection, the noise has the stated standard deviation S·r0 per coordinate and

@@ -536,6 +536,7 @@ fn paper_fits_json(
         family,
         potential: potential_name.map(kind).transpose()?,
         method: method_name.map(method).transpose()?,
+        alpha_max: None,
     };
     let fits = py
         .detach(|| paper_fits(&rows, column, &sel))

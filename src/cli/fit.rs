@@ -36,6 +36,10 @@ pub struct FitArgs {
     /// Fit the rows of this method only (needed when the table has several).
     #[arg(long, value_enum)]
     pub method: Option<Method>,
+    /// Fit only rows with α ≤ this (the sigmoid assumes STD/mean falls with α; the paper fits
+    /// α ≤ 10, and past α ≈ 8–10 STD/mean rises again).
+    #[arg(long)]
+    pub alpha_max: Option<f64>,
     /// Print the fits as JSON.
     #[arg(long)]
     pub json: bool,
@@ -47,6 +51,7 @@ pub fn run(a: FitArgs) -> anyhow::Result<()> {
         family: a.family,
         potential: a.potential,
         method: a.method,
+        alpha_max: a.alpha_max,
     };
     let fits = paper_fits(&rows, a.column, &sel)?;
     if a.json {

@@ -327,6 +327,9 @@ pub struct Selection {
     pub family: Option<String>,
     pub potential: Option<Kind>,
     pub method: Option<Method>,
+    /// Only rows with α ≤ this: the sigmoid describes a monotone fall, and past α ≈ 8–10
+    /// STD/mean rises again (the paper fits α ≤ 10).
+    pub alpha_max: Option<f64>,
 }
 
 /// One sigmoid fit of the column against α at one N.
@@ -467,7 +470,10 @@ fn means(rows: &[&Row], column: Column) -> BTreeMap<(usize, u64), f64> {
 /// a(α) by the sigmoid and c(α) by the exponential.
 pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<PaperFits, FitError> {
     let mut notes = Vec::new();
-    let clean: Vec<&Row> = rows.iter().filter(|r| r.noise == 0.0).collect();
+    let clean: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.noise == 0.0 && sel.alpha_max.is_none_or(|m| r.alpha <= m))
+        .collect();
     let family = one(&clean, sel.family.clone(), |r| r.family.clone(), "--family")?;
     let potential = one(&clean, sel.potential, |r| r.potential, "--potential")?;
     let method = one(&clean, sel.method, |r| r.method, "--method")?;

@@ -152,6 +152,9 @@ pub fn grids(p: &Plan) -> Vec<(&'static str, Grid)> {
     out
 }
 
+/// The largest α of the fits (the paper's range).
+pub const FIT_ALPHA_MAX: f64 = 10.0;
+
 /// Values the paper states, for `index.md`.
 pub const PAPER_R_LP: [(u32, u32, usize, f64); 4] = [
     (3, 2, 192, 1.93e-15),
@@ -223,12 +226,12 @@ pub fn run(
     let hyper = hyperuniformity(plan, settings)?;
     let r_table = r_table()?;
     progress("fits", 0, 1);
-    let fits = paper_fits(
-        &alpha_rows(&by_name),
-        Column::FpStdOverMean,
-        &Selection::default(),
-    )
-    .ok();
+    // The paper's α range: past α ≈ 10 STD/mean rises again, which no sigmoid describes.
+    let sel = Selection {
+        alpha_max: Some(FIT_ALPHA_MAX),
+        ..Selection::default()
+    };
+    let fits = paper_fits(&alpha_rows(&by_name), Column::FpStdOverMean, &sel).ok();
     let mean_change_at_7 = fits.as_ref().and_then(|f| {
         let v: Vec<f64> = f.alpha_sigmoid.iter().map(|s| s.change_at_7).collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
@@ -614,7 +617,9 @@ pub fn index(rep: &PaperReport) -> String {
         ));
     }
     if let Some(f) = &rep.fits {
-        s.push_str("\n### α → ∞ and N → ∞ (V3)\n\n");
+        s.push_str(&format!(
+            "\n### α → ∞ and N → ∞ (V3, fits over α ≤ {FIT_ALPHA_MAX})\n\n"
+        ));
         if let Some(c) = rep.mean_change_at_7 {
             s.push_str(&format!(
                 "- Change from α = 7 to α → ∞, (f(7) − C)/f(7), mean over N: **{:.3} %** (paper: ~0.1 %).\n",
