@@ -80,11 +80,11 @@ pub fn render(f: &PaperFits) -> String {
         for r in &f.alpha_sigmoid {
             t.row([
                 r.n_points.to_string(),
-                pm(r.A, r.A_err),
-                pm(r.B, r.B_err),
-                pm(r.C, r.C_err),
+                pm(r.sigmoid.A, r.sigmoid.A_err),
+                pm(r.sigmoid.B, r.sigmoid.B_err),
+                pm(r.sigmoid.C, r.sigmoid.C_err),
                 format!("{:.3} %", 100.0 * r.change_at_7),
-                r.points.to_string(),
+                r.sigmoid.points.to_string(),
             ]);
         }
         s.push_str(&t.render());

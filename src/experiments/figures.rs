@@ -412,7 +412,7 @@ pub fn extrapolation(rows: &[Row], f: &PaperFits) -> Figure {
         let xs = grid(lo, hi);
         let ys = xs
             .iter()
-            .map(|&x| Model::Sigmoid.eval(&[s.A, s.B, s.C], x))
+            .map(|&x| Model::Sigmoid.eval(&s.sigmoid.params(), x))
             .collect();
         pa.layers.push(Layer::Series(
             Series::new("", xs, ys, Mark::Dashed).with_colour(slot),
@@ -423,7 +423,7 @@ pub fn extrapolation(rows: &[Row], f: &PaperFits) -> Figure {
         let xs = grid(alo, ahi);
         let ys = xs
             .iter()
-            .map(|&x| Model::Sigmoid.eval(&[a.A, a.B, a.C], x))
+            .map(|&x| Model::Sigmoid.eval(&a.params(), x))
             .collect();
         pa.layers.push(Layer::Series(
             Series::new("N → ∞", xs, ys, Mark::Line).with_colour(f.alpha_sigmoid.len()),
@@ -477,7 +477,7 @@ pub fn extrapolation(rows: &[Row], f: &PaperFits) -> Figure {
     if let Some(a) = &f.a_sigmoid {
         let ys = g
             .iter()
-            .map(|&x| Model::Sigmoid.eval(&[a.A, a.B, a.C], x))
+            .map(|&x| Model::Sigmoid.eval(&a.params(), x))
             .collect();
         pa_inf.layers.push(Layer::Series(Series::new(
             "sigmoid fit",

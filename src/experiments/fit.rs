@@ -334,21 +334,12 @@ pub struct Selection {
 
 /// One sigmoid fit of the column against α at one N.
 #[derive(Clone, Debug, serde::Serialize)]
-#[allow(non_snake_case)]
 pub struct AlphaSigmoid {
     pub n_points: usize,
-    pub A: f64,
-    pub B: f64,
-    pub C: f64,
-    pub A_err: Option<f64>,
-    pub B_err: Option<f64>,
-    pub C_err: Option<f64>,
+    #[serde(flatten)]
+    pub sigmoid: SigmoidParams,
     /// (f(7) − C)/f(7): how far α = 7 is from α → ∞, relative (the paper: ~0.1 %).
     pub change_at_7: f64,
-    pub points: usize,
-    pub rss: f64,
-    /// y − f(x) at each data point, in x order of the table.
-    pub residuals: Vec<f64>,
 }
 
 /// column(N; α) = a(α) + c(α)/√N at one α.
@@ -378,6 +369,29 @@ pub struct SigmoidParams {
     pub rss: f64,
     /// y − f(x) at each data point, in x order of the table.
     pub residuals: Vec<f64>,
+}
+
+impl From<&Fit> for SigmoidParams {
+    fn from(f: &Fit) -> SigmoidParams {
+        SigmoidParams {
+            A: f.params[0],
+            B: f.params[1],
+            C: f.params[2],
+            A_err: f.errors[0],
+            B_err: f.errors[1],
+            C_err: f.errors[2],
+            points: f.residuals.len(),
+            rss: f.rss,
+            residuals: f.residuals.clone(),
+        }
+    }
+}
+
+impl SigmoidParams {
+    /// (A, B, C) as [`Model::Sigmoid`] takes them.
+    pub fn params(&self) -> [f64; 3] {
+        [self.A, self.B, self.C]
+    }
 }
 
 #[derive(Clone, Debug, serde::Serialize)]
@@ -524,16 +538,8 @@ pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<Paper
                 let at7 = f.eval(7.0);
                 alpha_sigmoid.push(AlphaSigmoid {
                     n_points: n,
-                    A: f.params[0],
-                    B: f.params[1],
-                    C: f.params[2],
-                    A_err: f.errors[0],
-                    B_err: f.errors[1],
-                    C_err: f.errors[2],
                     change_at_7: (at7 - f.params[2]) / at7,
-                    points: x.len(),
-                    rss: f.rss,
-                    residuals: f.residuals.clone(),
+                    sigmoid: SigmoidParams::from(&f),
                 });
             }
             Err(e) => notes.push(format!("N = {n}: {e}")),
@@ -570,43 +576,28 @@ pub fn paper_fits(rows: &[Row], column: Column, sel: &Selection) -> Result<Paper
         notes.push("no 1/√N fit: each α needs at least 2 sizes".into());
     }
     let xs: Vec<f64> = n_fit.iter().map(|f| f.alpha).collect();
-    let a_sigmoid = (xs.len() >= 3)
-        .then(|| {
-            let ys: Vec<f64> = n_fit.iter().map(|f| f.a).collect();
-            fit(Model::Sigmoid, &xs, &ys)
-                .map_err(|e| notes.push(format!("a(α): {e}")))
-                .ok()
-        })
-        .flatten()
-        .map(|f| SigmoidParams {
-            A: f.params[0],
-            B: f.params[1],
-            C: f.params[2],
-            A_err: f.errors[0],
-            B_err: f.errors[1],
-            C_err: f.errors[2],
-            points: xs.len(),
-            rss: f.rss,
-            residuals: f.residuals.clone(),
-        });
-    let c_exponential = (xs.len() >= 3)
-        .then(|| {
-            let ys: Vec<f64> = n_fit.iter().map(|f| f.c).collect();
-            fit(Model::Exponential, &xs, &ys)
-                .map_err(|e| notes.push(format!("c(α): {e}")))
-                .ok()
-        })
-        .flatten()
-        .map(|f| ExponentialParams {
+    // a(α) and c(α) over α, where there are enough α.
+    let mut over_alpha = |model: Model, what: &str, get: fn(&NFit) -> f64| -> Option<Fit> {
+        if xs.len() < 3 {
+            return None;
+        }
+        let ys: Vec<f64> = n_fit.iter().map(get).collect();
+        fit(model, &xs, &ys)
+            .map_err(|e| notes.push(format!("{what}: {e}")))
+            .ok()
+    };
+    let a_sigmoid = over_alpha(Model::Sigmoid, "a(α)", |f| f.a).map(|f| SigmoidParams::from(&f));
+    let c_exponential =
+        over_alpha(Model::Exponential, "c(α)", |f| f.c).map(|f| ExponentialParams {
             c_inf: f.params[0],
             d: f.params[1],
             tau: f.params[2],
             c_inf_err: f.errors[0],
             d_err: f.errors[1],
             tau_err: f.errors[2],
-            points: xs.len(),
+            points: f.residuals.len(),
             rss: f.rss,
-            residuals: f.residuals.clone(),
+            residuals: f.residuals,
         });
     let finite_n_at_7 = n_fit.iter().find(|f| f.alpha == 7.0).and_then(|f| {
         let (&(n, _), &value) = data
