@@ -417,8 +417,17 @@ fn there_was_no_stdin_input() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        child.stdin.take().unwrap().write_all(&text).unwrap();
-        child.wait_with_output().unwrap()
+        // Feed stdin from a thread: a command that refuses its arguments exits
+        // before reading, and its closed pipe (EPIPE) is not the test's failure.
+        let mut stdin = child.stdin.take().unwrap();
+        let text = text.clone();
+        let feeder = std::thread::spawn(move || match stdin.write_all(&text) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {}
+            r => r.unwrap(),
+        });
+        let out = child.wait_with_output().unwrap();
+        feeder.join().unwrap();
+        out
     };
     let o = via_stdin(&["measure", "-i", "-", "--format", "csv", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
