@@ -240,7 +240,7 @@ fn ctrl_c_while_generate_writes_a_large_file_removes_the_temporary_file() {
 fn ctrl_c_during_measure_stops_it_and_leaves_no_file() {
     let dir = tempfile::tempdir().unwrap();
     let input = tmp(&dir, "r.npy");
-    generate::random(20_000, 5).unwrap().write(&input).unwrap();
+    generate::random(40_000, 5).unwrap().write(&input).unwrap();
     let hist = tmp(&dir, "h.csv");
     let args = [
         "measure",

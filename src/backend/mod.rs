@@ -41,6 +41,11 @@ pub trait Backend {
     fn gd_engine(&mut self, _start: &[f64]) -> Option<Result<Box<dyn GdEngine>>> {
         None
     }
+    /// The f64 backend that finishes this one's runs where its pair terms are f32: the same
+    /// energy function in f64 (all pairs here; a cutoff backend's twin keeps its rc).
+    fn f64_twin(&self) -> Result<Box<dyn Backend>> {
+        Ok(Box::new(cpu64::Fast64::new(self.potential())))
+    }
 }
 
 /// What a backend's pair terms are computed in.

@@ -74,7 +74,7 @@ pub(super) fn minimize(
     let mut history: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new(); // (s, Δg, 1/(s·Δg))
     let mut d = vec![0.0; dim];
     let mut alpha = [0.0; HISTORY];
-    let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad));
+    let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad, dot(&g, &g)));
     // Whether the memory was dropped since the last progress (a stall is final only then).
     let mut restarted = false;
     let mut last_gamma = gamma0.unwrap_or(0.0);
@@ -174,8 +174,12 @@ pub(super) fn minimize(
         // 10 %) improved for STALL_STEPS steps. The first time, the curvature memory may be
         // stale (gradients that fell by orders of magnitude, as after nearly coincident
         // points): drop it and go on from −∇f.
-        if energy < best.0 - 1e-3 * run.backend.precision() * energy.abs() || grad < 0.9 * best.1 {
-            best = (best.0.min(energy), best.1.min(grad));
+        let gnorm2 = dot(&g, &g);
+        if energy < best.0 - 1e-3 * run.backend.precision() * energy.abs()
+            || grad < 0.9 * best.1
+            || gnorm2 < 0.81 * best.2
+        {
+            best = (best.0.min(energy), best.1.min(grad), best.2.min(gnorm2));
             (stalled, restarted) = (0, false);
         } else {
             stalled += 1;

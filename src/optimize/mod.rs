@@ -13,7 +13,7 @@ mod gd;
 pub mod hessian;
 mod lbfgs;
 
-use crate::backend::{cpu64::Fast64, engine::checked_eval, Backend, Precision};
+use crate::backend::{engine::checked_eval, Backend, Precision};
 use crate::error::{Error, Result, Setting};
 use crate::points::PointSet;
 use std::time::Instant;
@@ -398,11 +398,12 @@ fn descend(
     let mut phases = Vec::new();
     let x = start.to_flat();
     let polish = opts.polish && backend.pair_precision() == Precision::F32;
-    let mut exact = Fast64::new(backend.potential());
+    let mut exact = backend.f64_twin()?;
+    let exact = exact.as_mut();
     // An f32 phase goes on while its gradient means something: down to a few times its
     // error, measured once at the start against f64.
     let (fast_opts, errors) = if polish {
-        let e = gradient_errors(backend, &mut exact, &x)?;
+        let e = gradient_errors(backend, exact, &x)?;
         tracker.evaluations += 2;
         let o = Options {
             gtol: opts.gtol.max(FLOOR_MARGIN * e.rel_tangential),
@@ -439,7 +440,7 @@ fn descend(
         let before = end.steps;
         let f64_error = errors.map(|e| FLOOR_MARGIN * e.abs_f64);
         end = phase(
-            &mut exact,
+            exact,
             &mut tracker,
             &mut phases,
             end.x,
