@@ -21,12 +21,13 @@ fn main() {
         let t = Instant::now();
         b.list_mut().build(&x);
         let build = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let reps = 3;
+        let (t, cpu) = (Instant::now(), cpu_seconds());
+        let reps = 5;
         for _ in 0..reps {
             b.energy_grad(&x, &mut g).unwrap();
         }
         let eval = t.elapsed().as_secs_f64() / reps as f64;
+        let eval_cpu = (cpu_seconds() - cpu) / reps as f64;
         let t = Instant::now();
         cutoff::eval_direct(&pot, rc * pot.r0, &x, &mut g);
         let direct = t.elapsed().as_secs_f64();
@@ -38,9 +39,24 @@ fn main() {
             "-".into()
         };
         println!(
-            "N = {n}: rc = {rc} r0, {:.0} list entries/pt, {:.1} MB lists: build {build:.3} s, eval {eval:.4} s, direct {direct:.3} s, all-pairs simd {all} s",
-            b.list().entries() as f64 / n as f64,
-            b.list().bytes() as f64 / 1e6
+            "N = {n}: rc = {rc} r0, {:.0} neighbours/pt, {:.0} % of the SIMD lanes in reach, {:.1} MB lists: build {build:.3} s, eval {eval:.4} s wall, {eval_cpu:.4} s CPU ({:.2e} pairs/s in reach), direct {direct:.3} s, all-pairs simd {all} s",
+            b.list().neighbours(),
+            100.0 * b.list().efficiency(),
+            b.list().bytes() as f64 / 1e6,
+            0.5 * b.list().neighbours() * n as f64 / eval
         );
     }
+}
+
+/// CPU seconds of this process (all threads): a load-independent cost where wall time is
+/// shared with other work.
+fn cpu_seconds() -> f64 {
+    let mut u = std::mem::MaybeUninit::<libc::rusage>::uninit();
+    // SAFETY: getrusage fills the struct it is given.
+    let u = unsafe {
+        libc::getrusage(libc::RUSAGE_SELF, u.as_mut_ptr());
+        u.assume_init()
+    };
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
 }

@@ -56,7 +56,7 @@ fn main() {
                     (e - e0) / e0, bd.rel_energy,
                     b.energy_tail(n) / e0,
                     (mc - mean) / mean,
-                    b.list().entries() as f64 / n as f64
+                    b.list().neighbours()
                 );
             }
         }

@@ -10,7 +10,9 @@
 //! near-uniform set cancels, and what is left of it is the error that
 //! [`crate::backend::cutoff::choose`] bounds.
 
-use super::neighbours::{CellGrid, NeighbourList};
+use super::clusters::ClusterList;
+use super::neighbours::CellGrid;
+use super::simd64::{self, Isa64};
 use super::{Backend, Precision};
 use crate::error::{CutoffError, Result};
 use crate::potential::{Cutoff, Pair, Potential};
@@ -28,13 +30,11 @@ pub const DEFAULT_SKIN: f64 = 1.0;
 pub struct CutoffBackend {
     pot: Potential,
     cut: Cutoff,
-    list: NeighbourList,
+    list: ClusterList,
+    isa: Isa64,
     /// ∫ (V − V_c) r dr and ∫ (V − V_c)' (r/2) r dr over [rs, 2] (see
     /// [`Cutoff::tail_integrals`]).
     tails: (f64, f64),
-    /// Scratch: the points and gradient in cell order.
-    xs: Vec<[f64; 3]>,
-    gs: Vec<[f64; 3]>,
 }
 
 impl CutoffBackend {
@@ -50,10 +50,9 @@ impl CutoffBackend {
         Ok(CutoffBackend {
             pot,
             cut,
-            list: NeighbourList::new(rc, skin),
+            list: ClusterList::new(rc, skin),
+            isa: Isa64::detect(),
             tails: cut.tail_integrals(&pot),
-            xs: Vec::new(),
-            gs: Vec::new(),
         })
     }
 
@@ -70,12 +69,12 @@ impl CutoffBackend {
         self.cut
     }
 
-    pub fn list(&self) -> &NeighbourList {
+    pub fn list(&self) -> &ClusterList {
         &self.list
     }
 
     /// The lists, to rebuild them by hand (benchmarks time the build alone).
-    pub fn list_mut(&mut self) -> &mut NeighbourList {
+    pub fn list_mut(&mut self) -> &mut ClusterList {
         &mut self.list
     }
 
@@ -93,137 +92,8 @@ impl CutoffBackend {
     /// E_c = Σ_{i<j} V_c(r_ij) (no tail) and ∇E_c, written to `grad`; rebuilds the lists
     /// where some point moved past the skin.
     pub fn truncated(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
-        let n = x.len() / 3;
         self.list.update(x);
-        let order = self.list.order();
-        self.xs.clear();
-        self.xs.extend(order.iter().map(|&i| {
-            let k = 3 * i as usize;
-            [x[k], x[k + 1], x[k + 2]]
-        }));
-        let (f, list, xs) = (FastPair::new(&self.pot, self.cut), &self.list, &self.xs);
-        // Each pair once: every thread takes a contiguous range of rows with about equal
-        // pair counts and scatters into its own gradient buffer (memory threads × N).
-        let threads = rayon::current_num_threads().max(1);
-        let total = list.entries().max(1);
-        let mut bounds = vec![0usize];
-        let mut acc = 0usize;
-        for p in 0..n {
-            acc += list.row(p).len() + 1;
-            if acc * threads >= (bounds.len()) * (total + n) && bounds.len() < threads {
-                bounds.push(p + 1);
-            }
-        }
-        bounds.push(n);
-        bounds.dedup();
-        let parts: Vec<(f64, Vec<[f64; 3]>)> = bounds
-            .par_windows(2)
-            .map(|w| {
-                let mut g = vec![[0.0f64; 3]; n];
-                let mut e = NeumaierSum::default();
-                for p in w[0]..w[1] {
-                    let xp = xs[p];
-                    let (mut ep, mut gp) = (0.0, [0.0f64; 3]);
-                    for &q in list.row(p) {
-                        let q = q as usize;
-                        let xq = xs[q];
-                        let d = [xp[0] - xq[0], xp[1] - xq[1], xp[2] - xq[2]];
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if let Some((v, s)) = f.eval(r2) {
-                            ep += v;
-                            for k in 0..3 {
-                                gp[k] += s * d[k];
-                                g[q][k] -= s * d[k];
-                            }
-                        }
-                    }
-                    for k in 0..3 {
-                        g[p][k] += gp[k];
-                    }
-                    e.add(ep);
-                }
-                (e.value(), g)
-            })
-            .collect();
-        let gs = &mut self.gs;
-        gs.resize(n, [0.0; 3]);
-        gs.par_iter_mut().enumerate().for_each(|(p, out)| {
-            *out = [0.0; 3];
-            for (_, g) in &parts {
-                for k in 0..3 {
-                    out[k] += g[p][k];
-                }
-            }
-        });
-        for (p, &i) in order.iter().enumerate() {
-            grad[3 * i as usize..3 * i as usize + 3].copy_from_slice(&gs[p]);
-        }
-        parts.iter().map(|p| p.0).sum::<NeumaierSum>().value()
-    }
-}
-
-/// V_c and V_c'(r)/r from r², with integer powers of 1/r² multiplied out (r^−7 = (1/r²)³/r)
-/// instead of `powi`'s loop: what the lists' kernel evaluates per pair. The switch is
-/// skipped below rs, where it is 1.
-struct FastPair {
-    c: f64,
-    alpha: f64,
-    beta: f64,
-    /// α = 2·half + odd when α is an integer ≤ 64.
-    int: Option<(u32, bool)>,
-    cut: Cutoff,
-    rc2: f64,
-    rs2: f64,
-}
-
-impl FastPair {
-    fn new(pot: &Potential, cut: Cutoff) -> FastPair {
-        let a = pot.alpha;
-        let int = (a.fract() == 0.0 && a <= 64.0).then_some(((a as u32) / 2, (a as u32) % 2 == 1));
-        // c from the reference: V(1) = c·e^(−β).
-        let beta = pot.beta();
-        FastPair {
-            c: pot.value(1.0) * beta.exp(),
-            alpha: a,
-            beta,
-            int,
-            cut,
-            rc2: cut.rc * cut.rc,
-            rs2: cut.rs * cut.rs,
-        }
-    }
-
-    /// (V_c, V_c'/r) at r², or None from rc on.
-    #[inline(always)]
-    fn eval(&self, r2: f64) -> Option<(f64, f64)> {
-        if r2 >= self.rc2 {
-            return None;
-        }
-        let r = r2.sqrt();
-        let inv_r = 1.0 / r;
-        let inv2 = inv_r * inv_r;
-        let p = match self.int {
-            Some((half, odd)) => {
-                let mut p = if odd { inv_r } else { 1.0 };
-                for _ in 0..half {
-                    p *= inv2;
-                }
-                p
-            }
-            None => r.powf(-self.alpha),
-        };
-        let mut v = self.c * p;
-        if self.beta != 0.0 {
-            v *= (-self.beta * r).exp();
-        }
-        // V'/r = −V (α/r + β)/r
-        let mut s = -v * (self.alpha * inv2 + self.beta * inv_r);
-        if r2 > self.rs2 {
-            let (w, dw) = self.cut.switch(r);
-            s = s * w + v * dw * inv_r;
-            v *= w;
-        }
-        Some((v, s))
+        simd64::cutoff_energy_grad(&self.pot, self.isa, self.cut, &self.list, x, grad)
     }
 }
 

@@ -1,6 +1,7 @@
 //! Backends compute the energy E = Σ_{i<j} V(r_ij) of a point set and its gradient.
 //! `cpu-f64` is the reference; `cpu` is the fast vectorized path; `gpu` runs WGSL on wgpu.
 
+pub mod clusters;
 pub mod cpu;
 pub mod cpu64;
 pub mod cutoff;

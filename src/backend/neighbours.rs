@@ -71,18 +71,7 @@ impl NeighbourList {
     /// Whether some point of `x` (flat, 3N) moved more than skin/2 since the last build (or
     /// there was none, or N changed).
     pub fn needs_rebuild(&self, x: &[f64]) -> bool {
-        if self.built_at.len() != x.len() || self.builds == 0 {
-            return true;
-        }
-        let lim = 0.25 * self.skin * self.skin;
-        x.par_chunks(3 * 1024)
-            .zip(self.built_at.par_chunks(3 * 1024))
-            .any(|(a, b)| {
-                a.chunks_exact(3).zip(b.chunks_exact(3)).any(|(p, q)| {
-                    let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
-                })
-            })
+        self.builds == 0 || moved_past(&self.built_at, x, self.skin)
     }
 
     /// Rebuilds where [`needs_rebuild`](Self::needs_rebuild); returns whether it did.
@@ -191,6 +180,23 @@ impl NeighbourList {
         4 * (self.nbrs.len() + self.order.len() + self.rank.len())
             + 8 * (self.offsets.len() + self.built_at.len())
     }
+}
+
+/// Whether some point of `x` (flat, 3N) is more than skin/2 from where `built_at` had it,
+/// or N changed: the test that a Verlet list built at `built_at` has gone stale.
+pub fn moved_past(built_at: &[f64], x: &[f64], skin: f64) -> bool {
+    if built_at.len() != x.len() {
+        return true;
+    }
+    let lim = 0.25 * skin * skin;
+    x.par_chunks(3 * 1024)
+        .zip(built_at.par_chunks(3 * 1024))
+        .any(|(a, b)| {
+            a.chunks_exact(3).zip(b.chunks_exact(3)).any(|(p, q)| {
+                let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > lim
+            })
+        })
 }
 
 /// Points sorted into a 3D grid of cubic cells of side ≥ `reach` over [−1, 1]³: every pair

@@ -20,8 +20,10 @@
 
 #![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
 
-use crate::potential::Potential;
+use super::clusters::{ClusterList, CLUSTER};
+use crate::potential::{Cutoff, Potential};
 use crate::sum::NeumaierSum;
+use rayon::prelude::*;
 
 /// Points per tile side: a tile's columns and their gradients (3 × 256 f64 each, 12 KiB)
 /// stay in L1. 256 beats 512 by ~30 % at N = 2562–16384 on 2 cores (more tiles balance the
@@ -87,6 +89,7 @@ trait Lanes64: Copy {
     /// c − a·b
     unsafe fn fnma(a: Self, b: Self, c: Self) -> Self;
     unsafe fn min(a: Self, b: Self) -> Self;
+    unsafe fn max(a: Self, b: Self) -> Self;
     /// 1/√a to about 1 ulp.
     unsafe fn rsqrt(a: Self) -> Self;
     /// `v` where `a > t`, else 0 (a select, so NaN or ∞ in `v` does not leak).
@@ -242,6 +245,10 @@ impl Lanes64 for Portable {
         Self::zip(a, b, |x, y| if x < y { x } else { y })
     }
     #[inline(always)]
+    unsafe fn max(a: Self, b: Self) -> Self {
+        Self::zip(a, b, |x, y| if x > y { x } else { y })
+    }
+    #[inline(always)]
     unsafe fn rsqrt(a: Self) -> Self {
         // Correctly rounded sqrt and div: ≤ 1 ulp, no refinement needed.
         Self::map(a, |x| 1.0 / x.sqrt())
@@ -356,6 +363,10 @@ mod x86 {
             Avx512(_mm512_min_pd(a.0, b.0))
         }
         #[inline(always)]
+        unsafe fn max(a: Self, b: Self) -> Self {
+            Avx512(_mm512_max_pd(a.0, b.0))
+        }
+        #[inline(always)]
         unsafe fn rsqrt(a: Self) -> Self {
             refine_rsqrt(a, Avx512(_mm512_rsqrt14_pd(a.0)), &RSQRT_P3)
         }
@@ -451,6 +462,10 @@ mod x86 {
             Avx2(_mm256_min_pd(a.0, b.0))
         }
         #[inline(always)]
+        unsafe fn max(a: Self, b: Self) -> Self {
+            Avx2(_mm256_max_pd(a.0, b.0))
+        }
+        #[inline(always)]
         unsafe fn rsqrt(a: Self) -> Self {
             // The f32 estimate (12 bits; r² is far inside f32's range), refined in f64.
             let y = _mm256_cvtps_pd(_mm_rsqrt_ps(_mm256_cvtpd_ps(a.0)));
@@ -521,8 +536,13 @@ struct Soa {
 impl Soa {
     fn new(x: &[f64]) -> Soa {
         let n = x.len() / 3;
-        let padded = n.div_ceil(BLOCK) * BLOCK;
-        let coord = |c: usize, i: usize| if i < n { x[3 * i + c] } else { PAD };
+        Soa::gather(x, n.div_ceil(BLOCK) * BLOCK, |p| p)
+    }
+
+    /// Position p holds point `index(p)` for p < N, padding up to `padded` (a multiple of 8).
+    fn gather(x: &[f64], padded: usize, index: impl Fn(usize) -> usize + Sync) -> Soa {
+        let n = x.len() / 3;
+        let coord = |c: usize, p: usize| if p < n { x[3 * index(p) + c] } else { PAD };
         Soa {
             n,
             x: std::array::from_fn(|c| {
@@ -531,6 +551,11 @@ impl Soa {
                     .collect()
             }),
         }
+    }
+
+    /// Positions, padding included.
+    fn padded(&self) -> usize {
+        8 * self.x[0].len()
     }
 
     #[inline(always)]
@@ -548,6 +573,27 @@ struct Consts {
     beta: f64,
     /// −β·log2(e), for e^(−βr) = 2^(r·this)
     beta_log2e: f64,
+}
+
+/// The kernel constants of `pot`: (constants, the integer α with its own kernel or 0, the
+/// factor that turns the kernel's w into V).
+fn consts(pot: &Potential) -> (Consts, u32, f64) {
+    let sc = pot.scaled();
+    let int_alpha = sc.int_alpha.filter(|&a| a <= MAX_INT_ALPHA).unwrap_or(0);
+    // The integer kernels leave out `unit`: their factor is scale·unit^α = c, exactly (unit
+    // is a power of two).
+    let scale = if int_alpha > 0 {
+        sc.scale * sc.unit.powi(int_alpha as i32)
+    } else {
+        sc.scale
+    };
+    let k = Consts {
+        unit: sc.unit,
+        alpha: sc.alpha,
+        beta: sc.beta,
+        beta_log2e: -sc.beta * std::f64::consts::LOG2_E,
+    };
+    (k, int_alpha, scale)
 }
 
 /// Integer exponents with a kernel of their own; 0 stands for a general α through exp2/log2.
@@ -576,6 +622,38 @@ unsafe fn pow_int<L: Lanes64, const A: u32>(y: L, y2: L) -> L {
 /// Lane indices 0, 1, 2, … (for masks by index).
 static IOTA: [f64; 8] = [0., 1., 2., 3., 4., 5., 6., 7.];
 
+/// The pair terms at r² on lanes: (y = 1/r, w, s) with w = (unit/r)^α·e^(−βr) (r^−α·e^(−βr)
+/// for an integer α) and s = w·(α/r² + β/r) (w/r² without β: α is applied afterwards).
+#[inline(always)]
+unsafe fn terms<L: Lanes64, const EXP: bool, const A: u32>(k: Consts, r2: L) -> (L, L, L) {
+    let y = L::rsqrt(r2);
+    let y2 = L::mul(y, y);
+    let w = if A > 0 {
+        let p = pow_int::<L, A>(y, y2);
+        if EXP {
+            let r = L::mul(r2, y);
+            L::mul(p, L::exp2(L::mul(r, L::splat(k.beta_log2e))))
+        } else {
+            p
+        }
+    } else {
+        // (unit/r)^α·e^(−βr) = 2^(α·log2 q − βr·log2 e): one exp2 for both factors.
+        let q = L::mul(L::splat(k.unit), y);
+        let mut x = L::mul(L::splat(k.alpha), L::log2(q));
+        if EXP {
+            x = L::fma(L::mul(r2, y), L::splat(k.beta_log2e), x);
+        }
+        L::exp2(x)
+    };
+    let s = if EXP {
+        // w·(α/r² + β/r) = w·y·(α·y + β)
+        L::mul(w, L::mul(y, L::fma(L::splat(k.alpha), y, L::splat(k.beta))))
+    } else {
+        L::mul(w, y2)
+    };
+    (y, w, s)
+}
+
 /// One vector of j's against point i, each unordered pair once: w is added to the energy,
 /// s·(x_i − x_j) to i's gradient (in registers) and subtracted from j's (in the tile buffer
 /// `gj`). `MASKED` keeps only lanes with i < j < n: the diagonal tile's vector that holds
@@ -594,31 +672,7 @@ unsafe fn pairs<L: Lanes64, const EXP: bool, const A: u32, const MASKED: bool>(
     let d = |c: usize| L::sub(xi[c], L::load(soa.ptr(c).add(j)));
     let (dx, dy, dz) = (d(0), d(1), d(2));
     let r2 = L::fma(dx, dx, L::fma(dy, dy, L::mul(dz, dz)));
-    let y = L::rsqrt(r2);
-    let y2 = L::mul(y, y);
-    let mut w = if A > 0 {
-        let p = pow_int::<L, A>(y, y2);
-        if EXP {
-            let r = L::mul(r2, y);
-            L::mul(p, L::exp2(L::mul(r, L::splat(k.beta_log2e))))
-        } else {
-            p
-        }
-    } else {
-        // (unit/r)^α·e^(−βr) = 2^(α·log2 q − βr·log2 e): one exp2 for both factors.
-        let q = L::mul(L::splat(k.unit), y);
-        let mut x = L::mul(L::splat(k.alpha), L::log2(q));
-        if EXP {
-            x = L::fma(L::mul(r2, y), L::splat(k.beta_log2e), x);
-        }
-        L::exp2(x)
-    };
-    let mut s = if EXP {
-        // w·(α/r² + β/r) = w·y·(α·y + β)
-        L::mul(w, L::mul(y, L::fma(L::splat(k.alpha), y, L::splat(k.beta))))
-    } else {
-        L::mul(w, y2)
-    };
+    let (_, mut w, mut s) = terms::<L, EXP, A>(k, r2);
     if MASKED {
         let idx = L::add(L::splat(j as f64), L::load(IOTA.as_ptr()));
         let (lo, hi) = (L::splat(i as f64), L::splat(soa.n as f64 - 0.5));
@@ -730,21 +784,8 @@ pub fn energy_grad(pot: &Potential, isa: Isa64, x: &[f64], grad: &mut [f64]) -> 
         return 0.0;
     }
     let soa = Soa::new(x);
+    let (k, int_alpha, scale) = consts(pot);
     let sc = pot.scaled();
-    let int_alpha = sc.int_alpha.filter(|&a| a <= MAX_INT_ALPHA).unwrap_or(0);
-    // The integer kernels leave out `unit`: their factor is scale·unit^α = c, exactly (unit
-    // is a power of two).
-    let scale = if int_alpha > 0 {
-        sc.scale * sc.unit.powi(int_alpha as i32)
-    } else {
-        sc.scale
-    };
-    let k = Consts {
-        unit: sc.unit,
-        alpha: sc.alpha,
-        beta: sc.beta,
-        beta_log2e: -sc.beta * std::f64::consts::LOG2_E,
-    };
     let exp = sc.beta != 0.0;
     let (g_sum, e_sum) =
         super::tiles::sum_tiles(&super::tiles::tiles(n, BLOCK), 3 * n, |t, g, e| {
@@ -766,6 +807,300 @@ pub fn energy_grad(pot: &Potential, isa: Isa64, x: &[f64], grad: &mut [f64]) -> 
         *g = s * gscale;
     }
     scale * e_sum.value()
+}
+
+// ---------------------------------------------------------------------------------------
+// Cutoff: cluster pairs (see `clusters.rs`), the same pair terms times the switch.
+
+/// The switch S of [`Cutoff`] on lanes: S = 1 − t⁴(35 − 84t + 70t² − 20t³) with
+/// t = (r − rs)/(rc − rs) clamped to [0, 1].
+#[derive(Clone, Copy)]
+struct Switch {
+    rs: f64,
+    inv_w: f64,
+    /// What s is multiplied by to become w·(α/r² + β/r): α where the kernel left it out.
+    s_factor: f64,
+}
+
+/// The cutoff pair terms of one vector of j's against point i, on cluster row `i0`: with
+/// V_c = V·S, V_c'/r = (V'/r)·S + V·S'/r; adds w·S to `acc_e` and the s of V_c to i's
+/// accumulator and (negated) j's. `DIAG` keeps only lanes j > i (the cluster against itself).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn cut_pairs<L: Lanes64, const EXP: bool, const A: u32, const DIAG: bool>(
+    k: Consts,
+    sw: Switch,
+    xi: [L; 3],
+    xj: &[L; 3],
+    lane_gt: f64,
+    acc_e: &mut L,
+    acc_i: &mut [L; 3],
+    gj: &mut [L; 3],
+) {
+    let d = [0, 1, 2].map(|c| L::sub(xi[c], xj[c]));
+    let r2 = L::fma(d[0], d[0], L::fma(d[1], d[1], L::mul(d[2], d[2])));
+    let (y, w, s) = terms::<L, EXP, A>(k, r2);
+    let r = L::mul(r2, y);
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let t = L::min(
+        L::max(L::mul(L::sub(r, L::splat(sw.rs)), L::splat(sw.inv_w)), zero),
+        one,
+    );
+    let t2 = L::mul(t, t);
+    let t3 = L::mul(t2, t);
+    let poly = L::fma(
+        t,
+        L::fma(
+            t,
+            L::fma(t, L::splat(-20.0), L::splat(70.0)),
+            L::splat(-84.0),
+        ),
+        L::splat(35.0),
+    );
+    let sv = L::fnma(L::mul(t3, t), poly, one);
+    let u = L::sub(one, t);
+    // −S'(r) = 140 t³(1 − t)³/(rc − rs)
+    let neg_ds = L::mul(
+        L::mul(t3, L::mul(L::mul(u, u), u)),
+        L::splat(140.0 * sw.inv_w),
+    );
+    // From rc on t = 1 and S = S' = 0 exactly, so far pairs and the (far) padding add 0
+    // without a mask wherever w is finite, that is off the diagonal block.
+    let mut wc = L::mul(w, sv);
+    let mut sc = L::fma(
+        L::mul(w, y),
+        neg_ds,
+        L::mul(L::mul(s, L::splat(sw.s_factor)), sv),
+    );
+    if DIAG {
+        // Lanes j > i only; r² > 0 drops the padding against itself.
+        let idx = L::load(IOTA.as_ptr());
+        let lo = L::splat(lane_gt);
+        wc = L::keep_gt(idx, lo, L::keep_gt(r2, zero, wc));
+        sc = L::keep_gt(idx, lo, L::keep_gt(r2, zero, sc));
+    }
+    *acc_e = L::add(*acc_e, wc);
+    for c in 0..3 {
+        acc_i[c] = L::fma(sc, d[c], acc_i[c]);
+        gj[c] = L::fnma(sc, d[c], gj[c]);
+    }
+}
+
+/// Cluster `ci` against its partners (ascending, the first is itself): adds the unscaled
+/// gradient to the window `g` of positions base.. (per coordinate: g[c·stride + p − base],
+/// stride = g.len()/3) and the energy to `e`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn cluster_row<L: Lanes64, const EXP: bool, const A: u32>(
+    soa: &Soa,
+    k: Consts,
+    sw: Switch,
+    ci: usize,
+    partners: &[u32],
+    base: usize,
+    g: &mut [f64],
+    e: &mut NeumaierSum,
+) {
+    let stride = g.len() / 3;
+    let i0 = ci * CLUSTER;
+    let xi: [[f64; CLUSTER]; 3] =
+        std::array::from_fn(|c| std::array::from_fn(|l| *soa.ptr(c).add(i0 + l)));
+    let mut acc_i = [[L::splat(0.0); 3]; CLUSTER];
+    let mut acc_e = L::splat(0.0);
+    for &cj in partners {
+        let cj = cj as usize;
+        for h in (0..CLUSTER).step_by(L::N) {
+            let j = cj * CLUSTER + h;
+            let xj = [0, 1, 2].map(|c| L::load(soa.ptr(c).add(j)));
+            let mut gj = [L::splat(0.0); 3];
+            for (li, acc) in acc_i.iter_mut().enumerate() {
+                let xv = [0, 1, 2].map(|c| L::splat(xi[c][li]));
+                if cj != ci {
+                    cut_pairs::<L, EXP, A, false>(k, sw, xv, &xj, 0.0, &mut acc_e, acc, &mut gj);
+                } else if li < h + L::N - 1 {
+                    // Lane m holds j = h + m: keep m > li − h.
+                    let gt = li as f64 - h as f64;
+                    cut_pairs::<L, EXP, A, true>(k, sw, xv, &xj, gt, &mut acc_e, acc, &mut gj);
+                }
+            }
+            let gp = g.as_mut_ptr();
+            for (c, v) in gj.iter().enumerate() {
+                let p = gp.add(c * stride + j - base);
+                L::add(L::load(p), *v).store(p);
+            }
+        }
+    }
+    e.add(L::sum(acc_e));
+    for (li, acc) in acc_i.iter().enumerate() {
+        for (c, v) in acc.iter().enumerate() {
+            g[c * stride + i0 + li - base] += L::sum(*v);
+        }
+    }
+}
+
+macro_rules! cluster_entry {
+    ($name:ident, $lanes:ty, $($feature:literal)?) => {
+        $(#[target_feature(enable = $feature)])?
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $name(
+            soa: &Soa,
+            k: Consts,
+            sw: Switch,
+            exp: bool,
+            int_alpha: u32,
+            list: &ClusterList,
+            clusters: std::ops::Range<usize>,
+            base: usize,
+            g: &mut [f64],
+            e: &mut NeumaierSum,
+        ) {
+            macro_rules! go {
+                ($a:literal) => {
+                    for ci in clusters {
+                        if exp {
+                            cluster_row::<$lanes, true, $a>(soa, k, sw, ci, list.partners(ci), base, g, e)
+                        } else {
+                            cluster_row::<$lanes, false, $a>(soa, k, sw, ci, list.partners(ci), base, g, e)
+                        }
+                    }
+                };
+            }
+            match int_alpha {
+                1 => go!(1), 2 => go!(2), 3 => go!(3), 4 => go!(4), 5 => go!(5), 6 => go!(6),
+                7 => go!(7), 8 => go!(8), 9 => go!(9), 10 => go!(10), 11 => go!(11), 12 => go!(12),
+                _ => go!(0),
+            }
+        }
+    };
+}
+
+#[cfg(target_arch = "x86_64")]
+cluster_entry!(clusters_avx512, Avx512, "avx512f");
+#[cfg(target_arch = "x86_64")]
+cluster_entry!(clusters_avx2, Avx2, "avx2,fma");
+cluster_entry!(clusters_portable, Portable,);
+
+/// Upper bound on the partial gradient buffers of the cutoff kernel (3 × padded N f64 each:
+/// 384 MB at N = 10⁶); fewer for small N.
+const CUT_PARTS: usize = 16;
+
+/// E_c = Σ_{i<j} V(r_ij)·S(r_ij) over the cluster pairs of `list` (built for `x`, within its
+/// skin) and its gradient (3N, written to `grad`), all in f64. The parts are fixed by N and
+/// summed in order: the bits do not depend on the thread count.
+pub fn cutoff_energy_grad(
+    pot: &Potential,
+    isa: Isa64,
+    cut: Cutoff,
+    list: &ClusterList,
+    x: &[f64],
+    grad: &mut [f64],
+) -> f64 {
+    assert!(
+        isa.available(),
+        "{} is not available on this CPU",
+        isa.name()
+    );
+    assert!(
+        x.len().is_multiple_of(3) && grad.len() == x.len() && list.len() == x.len() / 3,
+        "x and grad must be 3N long, for the list's N"
+    );
+    let n = x.len() / 3;
+    if n < 2 {
+        grad.fill(0.0);
+        return 0.0;
+    }
+    let nc = list.clusters();
+    let order = list.order();
+    let soa = Soa::gather(x, nc * CLUSTER, |p| order[p] as usize);
+    let padded = soa.padded();
+    let (k, int_alpha, scale) = consts(pot);
+    let exp = k.beta != 0.0;
+    let sw = Switch {
+        rs: cut.rs,
+        inv_w: 1.0 / (cut.rc - cut.rs),
+        s_factor: if exp { 1.0 } else { k.alpha },
+    };
+    // Contiguous runs of clusters with about equal cluster pairs.
+    let parts = (nc / 256).clamp(1, CUT_PARTS);
+    let total = list.cluster_pairs();
+    let mut bounds = vec![0];
+    let mut acc = 0;
+    for ci in 0..nc {
+        acc += list.partners(ci).len();
+        if acc * parts >= bounds.len() * total && bounds.len() < parts {
+            bounds.push(ci + 1);
+        }
+    }
+    bounds.push(nc);
+    bounds.dedup();
+    type Entry = unsafe fn(
+        &Soa,
+        Consts,
+        Switch,
+        bool,
+        u32,
+        &ClusterList,
+        std::ops::Range<usize>,
+        usize,
+        &mut [f64],
+        &mut NeumaierSum,
+    );
+    let entry: Entry = match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa64::Avx512 => clusters_avx512,
+        #[cfg(target_arch = "x86_64")]
+        Isa64::Avx2 => clusters_avx2,
+        _ => clusters_portable,
+    };
+    // Each part writes the positions of its own clusters and their partners (≥ its first):
+    // a window of the gradient, not all of it.
+    let sums: Vec<(usize, Vec<f64>, NeumaierSum)> = bounds
+        .par_windows(2)
+        .map(|w| {
+            let last = (w[0]..w[1])
+                .filter_map(|ci| list.partners(ci).last())
+                .max()
+                .map_or(w[1], |&j| j as usize + 1);
+            let base = w[0] * CLUSTER;
+            let stride = last * CLUSTER - base;
+            let (mut g, mut e) = (vec![0.0; 3 * stride], NeumaierSum::default());
+            // SAFETY: `isa.available()` was asserted above.
+            unsafe {
+                entry(
+                    &soa,
+                    k,
+                    sw,
+                    exp,
+                    int_alpha,
+                    list,
+                    w[0]..w[1],
+                    base,
+                    &mut g,
+                    &mut e,
+                )
+            };
+            (base, g, e)
+        })
+        .collect();
+    let mut g = vec![0.0; 3 * padded];
+    let mut e = NeumaierSum::default();
+    for (base, gs, es) in &sums {
+        let stride = gs.len() / 3;
+        for c in 0..3 {
+            g[c * padded + base..c * padded + base + stride]
+                .par_iter_mut()
+                .zip(&gs[c * stride..(c + 1) * stride])
+                .for_each(|(a, b)| *a += b);
+        }
+        e.add(es.value());
+    }
+    // V_c'/r = −scale·s_c.
+    for (p, &i) in order.iter().enumerate().take(n) {
+        for c in 0..3 {
+            grad[3 * i as usize + c] = -scale * g[c * padded + p];
+        }
+    }
+    scale * e.value()
 }
 
 #[cfg(test)]

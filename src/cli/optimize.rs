@@ -366,7 +366,7 @@ fn optimize_and_report(
                 auto: o.cutoff.cutoff == Mode::Auto,
                 tol: (o.cutoff.cutoff == Mode::Auto).then_some(tol),
                 start: *bound,
-                neighbours: 2.0 * c.list().entries() as f64 / start.len() as f64,
+                neighbours: c.list().neighbours(),
                 list_builds: c.list().builds(),
             },
         ),
