@@ -8,14 +8,16 @@ mod common;
 use common::{first_peak_std_over_mean, run, stderr, stdout};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
+use unisphere::backend::clusters::{ClusterList, CLUSTER, PADDING};
 use unisphere::backend::cutoff::{self, Choice, CutoffBackend};
-use unisphere::backend::neighbours::NeighbourList;
+use unisphere::backend::simd64::{self, Isa64};
 use unisphere::backend::{cpu64::Fast64, Backend};
 use unisphere::generate;
 use unisphere::measure::energy::energy_and_min_distance;
 use unisphere::optimize::{optimize, Options, StopReason};
 use unisphere::potential::{Cutoff, Kind, Potential};
 use unisphere::sphere::{mean_norm, project_tangent};
+use unisphere::sum::NeumaierSum;
 use unisphere::PointSet;
 
 fn brute_neighbours(x: &[DVec3], i: usize, r: f64) -> Vec<usize> {
@@ -57,25 +59,53 @@ fn flat(p: &[DVec3]) -> Vec<f64> {
     p.iter().flat_map(|v| v.to_array()).collect()
 }
 
+/// Whether the lists pair points i and j (some block holds them).
+fn paired(l: &ClusterList, rank: &[usize], i: usize, j: usize) -> bool {
+    let (a, b) = (rank[i] / CLUSTER, rank[j] / CLUSTER);
+    l.partners(a.min(b))
+        .binary_search(&(a.max(b) as u32))
+        .is_ok()
+}
+
+/// rank[i]: the position of point i in the list's order.
+fn ranks(l: &ClusterList) -> Vec<usize> {
+    let mut rank = vec![usize::MAX; l.len()];
+    for (p, &i) in l.order().iter().enumerate() {
+        if i != PADDING {
+            rank[i as usize] = p;
+        }
+    }
+    rank
+}
+
 #[test]
 fn lists_find_every_pair_within_rc_plus_skin() {
     for (rc, skin, seed) in [(0.05, 0.01, 1), (0.2, 0.0, 2), (0.7, 0.1, 3), (1.5, 0.2, 4)] {
         let pts = awkward_points(1500, rc + skin, seed);
         let x = flat(&pts);
-        let mut l = NeighbourList::new(rc, skin);
+        let mut l = ClusterList::new(rc, skin);
         assert!(l.update(&x));
-        let mut entries = 0;
-        for i in 0..pts.len() {
-            let want = brute_neighbours(&pts, i, rc + skin);
-            entries += want.len();
-            assert_eq!(
-                l.neighbours_of(i),
-                want,
-                "rc {rc} skin {skin}: point {i} {:?}",
-                pts[i]
-            );
+        let rank = ranks(&l);
+        assert!(rank.iter().all(|&p| p != usize::MAX), "every point placed");
+        let mut seen = vec![false; pts.len()];
+        for &i in l.order().iter().filter(|&&i| i != PADDING) {
+            assert!(!std::mem::replace(&mut seen[i as usize], true), "{i} twice");
         }
-        assert_eq!(2 * l.entries(), entries, "each pair once");
+        for c in 0..l.clusters() {
+            let js = l.partners(c);
+            assert_eq!(js[0] as usize, c, "a cluster is its own first partner");
+            assert!(js.windows(2).all(|w| w[0] < w[1]), "ascending, once each");
+        }
+        for i in 0..pts.len() {
+            for j in brute_neighbours(&pts, i, rc + skin) {
+                assert!(
+                    paired(&l, &rank, i, j),
+                    "rc {rc} skin {skin}: pair ({i}, {j}) at {:?}, {:?}",
+                    pts[i],
+                    pts[j]
+                );
+            }
+        }
     }
 }
 
@@ -84,7 +114,7 @@ fn lists_rebuild_only_when_a_point_moves_past_half_the_skin() {
     let (rc, skin) = (0.1, 0.02);
     let pts = generate::random(3000, 7).unwrap().points;
     let mut x = flat(&pts);
-    let mut l = NeighbourList::new(rc, skin);
+    let mut l = ClusterList::new(rc, skin);
     assert!(l.update(&x));
     assert!(!l.update(&x), "unchanged points need no rebuild");
     // Every point moves by just under skin/2 in a random tangent direction: no rebuild, and
@@ -107,10 +137,10 @@ fn lists_rebuild_only_when_a_point_moves_past_half_the_skin() {
     x = flat(&moved);
     assert!(!l.update(&x), "moves ≤ skin/2 keep the lists");
     assert_eq!(l.builds(), 1);
+    let rank = ranks(&l);
     for i in 0..moved.len() {
-        let kept = l.neighbours_of(i);
         for j in brute_neighbours(&moved, i, rc) {
-            assert!(kept.binary_search(&j).is_ok(), "pair ({i}, {j}) lost");
+            assert!(paired(&l, &rank, i, j), "pair ({i}, {j}) lost");
         }
     }
     // One point past skin/2 forces a rebuild.
@@ -120,6 +150,81 @@ fn lists_rebuild_only_when_a_point_moves_past_half_the_skin() {
     assert!(pts[5].distance(far[5]) > 0.5 * skin);
     assert!(l.update(&flat(&far)));
     assert_eq!(l.builds(), 2);
+}
+
+/// E_c = Σ_{i<j} V(r)·S(r) and its gradient by brute force over all pairs, from the
+/// reference definitions (`Pair::value_slope`, `Cutoff::switch`), without the tails.
+fn brute_truncated(pot: &Potential, rc: f64, p: &[DVec3]) -> (f64, Vec<DVec3>) {
+    let cut = Cutoff::new(rc);
+    let pair = pot.pair();
+    // Compensated: a plain sum of ~10⁶ terms rounds at ~1e-12 of the energy.
+    let (mut e, mut g) = (NeumaierSum::default(), vec![DVec3::ZERO; p.len()]);
+    for i in 0..p.len() {
+        for j in 0..p.len() {
+            let r = p[i].distance(p[j]);
+            if i != j && r < cut.rc {
+                let (v, dv) = cut.value_slope(&pair, r);
+                if i < j {
+                    e.add(v);
+                }
+                g[i] += dv / r * (p[i] - p[j]);
+            }
+        }
+    }
+    (e.value(), g)
+}
+
+/// The cluster kernel on every ISA this CPU has ≡ brute force, for integer, general and
+/// exponential potentials, on awkward sets (seams, poles, N not a multiple of 8, faces
+/// padded) and on an LP set.
+#[test]
+fn cluster_kernel_equals_brute_force_on_every_isa() {
+    // The awkward set without its (near-)duplicates: seams and poles, pairs well apart.
+    let mut awkward: Vec<DVec3> = Vec::new();
+    for p in awkward_points(1203, 0.2, 21) {
+        if awkward.iter().all(|q| q.distance(p) > 1e-3) {
+            awkward.push(p);
+        }
+    }
+    let sets = [
+        awkward,
+        generate::random(997, 22).unwrap().points,
+        generate::lp(7, 3).unwrap().points,
+    ];
+    for pts in &sets {
+        let n = pts.len();
+        let x = flat(pts);
+        for (kind, alpha, rc_r0) in [
+            (Kind::V3, 7.0, 6.0),
+            (Kind::V4, 6.0, 5.0),
+            (Kind::V3, 6.5, 7.0),
+            (Kind::V2, 12.0, 4.0),
+        ] {
+            let pot = Potential::new(kind, Some(alpha), None, n).unwrap();
+            let rc = rc_r0 * pot.r0;
+            let (e_bf, g_bf) = brute_truncated(&pot, rc, pts);
+            let gmax = g_bf.iter().map(|v| v.length()).fold(0.0, f64::max);
+            let mut l = ClusterList::new(rc, 0.3 * pot.r0);
+            l.build(&x);
+            for isa in [Isa64::Avx512, Isa64::Avx2, Isa64::Portable] {
+                if !isa.available() {
+                    eprintln!("{}: not on this CPU, skipped", isa.name());
+                    continue;
+                }
+                let mut g = vec![0.0; x.len()];
+                let e = simd64::cutoff_energy_grad(&pot, isa, Cutoff::new(rc), &l, &x, &mut g);
+                let what = format!("{kind:?} α {alpha}, N {n}, {}", isa.name());
+                assert!(
+                    (e - e_bf).abs() <= 1e-13 * e_bf.abs(),
+                    "{what}: {e} vs {e_bf}"
+                );
+                for i in 0..n {
+                    let d = (DVec3::from_slice(&g[3 * i..3 * i + 3]) - g_bf[i]).length();
+                    assert!(d <= 1e-12 * gmax, "{what}: row {i}: {d} of {gmax}");
+                }
+            }
+        }
+    }
 }
 
 /// The lists' backend, the list-free evaluation and a brute-force O(N²) sum of the same
@@ -133,21 +238,8 @@ fn cutoff_backend_equals_brute_force_truncation_and_its_own_finite_differences()
     let mut g = vec![0.0; x.len()];
     let e = b.energy_grad(&x, &mut g).unwrap();
     let cut = b.cutoff();
-    let pair = pot.pair();
-    let (mut e_bf, mut g_bf) = (0.0, vec![DVec3::ZERO; set.len()]);
+    let (e_bf, mut g_bf) = brute_truncated(&pot, cut.rc, &set.points);
     let p = &set.points;
-    for i in 0..p.len() {
-        for j in 0..p.len() {
-            let r = p[i].distance(p[j]);
-            if i != j && r < cut.rc {
-                let (v, dv) = cut.value_slope(&pair, r);
-                if i < j {
-                    e_bf += v;
-                }
-                g_bf[i] += dv / r * (p[i] - p[j]);
-            }
-        }
-    }
     let n = set.len();
     let e_bf = e_bf + b.energy_tail(n);
     for (gi, xi) in g_bf.iter_mut().zip(p) {

@@ -10,18 +10,15 @@
 //! near-uniform set cancels, and what is left of it is the error that
 //! [`crate::backend::cutoff::choose`] bounds.
 
-use super::clusters::ClusterList;
-use super::neighbours::CellGrid;
+use super::clusters::{ClusterList, CLUSTER, PADDING};
 use super::simd64::{self, Isa64};
 use super::{Backend, Precision};
 use crate::error::{CutoffError, Result};
-use crate::potential::{Cutoff, Pair, Potential};
+use crate::potential::{Cutoff, Potential};
 use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// Rows per parallel task of the kernel.
-const ROWS_PER_TASK: usize = 512;
 /// Default skin, in units of r0: a list survives until some point moved r0/2 (L-BFGS caps a
 /// step at half the spacing, and near a minimum steps are far smaller).
 pub const DEFAULT_SKIN: f64 = 1.0;
@@ -97,110 +94,36 @@ impl CutoffBackend {
     }
 }
 
-/// Row sums of V_c over `near` (points within reach of `xp`): (Σ V_c, Σ V_c'(r) (x_p − x_q)/r).
-#[inline]
-fn row(
-    pair: &Pair,
-    cut: &Cutoff,
-    xp: [f64; 3],
-    near: impl Iterator<Item = [f64; 3]>,
-) -> (f64, [f64; 3]) {
-    let rc2 = cut.rc * cut.rc;
-    let rs2 = cut.rs * cut.rs;
-    let (mut e, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
-    for xq in near {
-        let d = [xp[0] - xq[0], xp[1] - xq[1], xp[2] - xq[2]];
-        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        if r2 >= rc2 {
-            continue;
-        }
-        let r = r2.sqrt();
-        // Below rs the switch is 1: skip its polynomial.
-        let (v, dv) = if r2 <= rs2 {
-            pair.value_slope(r)
-        } else {
-            cut.value_slope(pair, r)
-        };
-        e += v;
-        let s = dv / r;
-        gx += s * d[0];
-        gy += s * d[1];
-        gz += s * d[2];
-    }
-    (e, [gx, gy, gz])
-}
-
-/// Runs `row_of(p)` for every position in parallel, writes the gradients to `gs` and returns
-/// half the sum of the row energies (each pair is summed from both of its rows).
-fn rows(
-    gs: &mut [[f64; 3]],
-    row_e: Option<&mut [f64]>,
-    row_of: impl Fn(usize) -> (f64, [f64; 3]) + Sync,
-) -> f64 {
-    let task = |t: usize, chunk: &mut [[f64; 3]], mut es: Option<&mut [f64]>| {
-        let mut e = NeumaierSum::default();
-        for (k, g) in chunk.iter_mut().enumerate() {
-            let (ep, gp) = row_of(t * ROWS_PER_TASK + k);
-            *g = gp;
-            e.add(ep);
-            if let Some(es) = es.as_deref_mut() {
-                es[k] = ep;
-            }
-        }
-        e.value()
-    };
-    let energies: Vec<f64> = match row_e {
-        Some(re) => gs
-            .par_chunks_mut(ROWS_PER_TASK)
-            .zip(re.par_chunks_mut(ROWS_PER_TASK))
-            .enumerate()
-            .map(|(t, (chunk, es))| task(t, chunk, Some(es)))
-            .collect(),
-        None => gs
-            .par_chunks_mut(ROWS_PER_TASK)
-            .enumerate()
-            .map(|(t, chunk)| task(t, chunk, None))
-            .collect(),
-    };
-    0.5 * energies.into_iter().sum::<NeumaierSum>().value()
-}
-
-/// E_c + tail and its gradient (radial tail included) for cutoff `rc` (a chord), from a cell
-/// grid without lists: what one-off checks at a larger rc use (memory O(N)).
+/// E_c + tail and its gradient (radial tail included) for cutoff `rc` (a chord), with lists
+/// built for this one evaluation (no skin): what one-off checks at a larger rc use.
 pub fn eval_direct(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> f64 {
-    eval_rows(pot, rc, x, grad).0
+    eval_clusters(pot, rc, x, grad).0
 }
 
-/// As [`eval_direct`], also returning each point's row energy Σ_j V_c(r_ij) + its share of
-/// the tail (rows sum to twice the energy).
-fn eval_rows(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> (f64, Vec<f64>) {
+/// As [`eval_direct`], also returning each cluster's energy with its points' share of the
+/// tail: they sum to the energy, and the clusters are the same for every rc (their order
+/// depends on the points only), so they can be compared across cutoffs.
+fn eval_clusters(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> (f64, Vec<f64>) {
     let n = x.len() / 3;
     let cut = Cutoff::new(rc);
-    let grid = CellGrid::new(x, rc);
-    let pair = pot.pair();
-    let mut gs = vec![[0.0; 3]; n];
-    let mut row_e = vec![0.0; n];
-    let e = rows(&mut gs, Some(&mut row_e), |p| {
-        let mut near = Vec::with_capacity(64);
-        grid.for_each_near(p, |q, d2| {
-            if d2 < rc * rc {
-                near.push(grid.xs[q]);
-            }
-        });
-        row(&pair, &cut, grid.xs[p], near.into_iter())
-    });
+    let mut list = ClusterList::new(rc, 0.0);
+    list.build(x);
+    let mut parts = simd64::cutoff_cluster_energies(pot, Isa64::detect(), cut, &list, x, grad);
     let (te, tr) = cut.tail_integrals(pot);
     let nf = n as f64;
     let radial = 0.5 * (nf - 1.0) * tr;
-    let mut by_point = vec![0.0; n];
-    for (p, &i) in grid.order.iter().enumerate() {
-        let i = i as usize;
+    for (g, p) in grad.chunks_exact_mut(3).zip(x.chunks_exact(3)) {
         for k in 0..3 {
-            grad[3 * i + k] = gs[p][k] + radial * x[3 * i + k];
+            g[k] += radial * p[k];
         }
-        by_point[i] = row_e[p] + 0.5 * (nf - 1.0) * te;
     }
-    (e + 0.25 * nf * (nf - 1.0) * te, by_point)
+    // Each point's share of the tail N(N−1)/4·te.
+    let share = 0.25 * (nf - 1.0) * te;
+    for (e, c) in parts.iter_mut().zip(list.order().chunks_exact(CLUSTER)) {
+        *e += share * c.iter().filter(|&&i| i != PADDING).count() as f64;
+    }
+    let e = parts.iter().copied().sum::<NeumaierSum>().value();
+    (e, parts)
 }
 
 impl Backend for CutoffBackend {
@@ -262,17 +185,17 @@ pub fn bound(pot: &Potential, rc: f64, x: &[f64]) -> Bound {
     let r0 = pot.r0;
     let at = |rc: f64| {
         let mut g = vec![0.0; x.len()];
-        let (e, rows) = eval_rows(pot, rc, x, &mut g);
-        Eval { e, g, rows }
+        let (e, parts) = eval_clusters(pot, rc, x, &mut g);
+        Eval { e, g, parts }
     };
     bound_between(x, &at(rc), &at(CHECK_RATIO * rc), rc / r0)
 }
 
-/// One evaluation with its row energies.
+/// One evaluation with its cluster energies.
 struct Eval {
     e: f64,
     g: Vec<f64>,
-    rows: Vec<f64>,
+    parts: Vec<f64>,
 }
 
 /// f64 rounding of a gradient of k terms per row, relative to the largest |∇E_i|: both the
@@ -295,12 +218,12 @@ fn bound_between(x: &[f64], a: &Eval, b: &Eval, rc_r0: f64) -> Bound {
         .reduce(|| 0.0, f64::max);
     let mean = crate::sphere::mean_norm(&a.g).max(f64::MIN_POSITIVE);
     let max_g = crate::sphere::max_norm(&a.g);
-    // Row by row, without the cancellation between rows: the energy errors change sign
-    // as rc grows, so the total's difference alone can understate them.
-    let rows_diff: f64 = a
-        .rows
+    // Cluster by cluster, without the cancellation between clusters: the energy errors
+    // change sign as rc grows, so the total's difference alone can understate them.
+    let parts_diff: f64 = a
+        .parts
         .par_iter()
-        .zip(&b.rows)
+        .zip(&b.parts)
         .map(|(u, v)| (u - v).abs())
         .sum::<f64>();
     let e = a.e.abs().max(f64::MIN_POSITIVE);
@@ -308,7 +231,7 @@ fn bound_between(x: &[f64], a: &Eval, b: &Eval, rc_r0: f64) -> Bound {
         rc_r0,
         check_rc_r0: CHECK_RATIO * rc_r0,
         rel_tangential: BOUND_FACTOR * max_t / mean + ROUNDING * (n as f64).sqrt() * max_g / mean,
-        rel_energy: BOUND_FACTOR * 0.5 * rows_diff / e + ROUNDING * (n as f64).sqrt(),
+        rel_energy: BOUND_FACTOR * parts_diff / e + ROUNDING * (n as f64).sqrt(),
     }
 }
 
@@ -348,8 +271,8 @@ pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
     let r0 = pot.r0;
     let eval = |rc_r0: f64| {
         let mut g = vec![0.0; x.len()];
-        let (e, rows) = eval_rows(pot, rc_r0 * r0, x, &mut g);
-        Eval { e, g, rows }
+        let (e, parts) = eval_clusters(pot, rc_r0 * r0, x, &mut g);
+        Eval { e, g, parts }
     };
     // rc_k and rc_{k+2} = 1.5625 rc_k: each evaluation serves as a check two steps back.
     debug_assert!((AUTO_GROWTH * AUTO_GROWTH - CHECK_RATIO).abs() < 1e-12);

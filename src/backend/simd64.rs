@@ -20,7 +20,7 @@
 
 #![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
 
-use super::clusters::{ClusterList, CLUSTER};
+use super::clusters::{ClusterList, CLUSTER, PADDING};
 use crate::potential::{Cutoff, Potential};
 use crate::sum::NeumaierSum;
 use rayon::prelude::*;
@@ -29,7 +29,8 @@ use rayon::prelude::*;
 /// stay in L1. 256 beats 512 by ~30 % at N = 2562–16384 on 2 cores (more tiles balance the
 /// threads; `unisphere bench`), 128 is slower.
 const BLOCK: usize = 256;
-/// Coordinate of the padding points (r² ≫ 4; they only ever appear in masked lanes).
+/// Coordinate of the padding points, plus their position (r² ≫ 4 to every point and to each
+/// other).
 const PAD: f64 = 1e3;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -539,10 +540,15 @@ impl Soa {
         Soa::gather(x, n.div_ceil(BLOCK) * BLOCK, |p| p)
     }
 
-    /// Position p holds point `index(p)` for p < N, padding up to `padded` (a multiple of 8).
+    /// Position p holds point `index(p)`, or padding where that is ≥ N (`padded` positions,
+    /// a multiple of 8).
     fn gather(x: &[f64], padded: usize, index: impl Fn(usize) -> usize + Sync) -> Soa {
         let n = x.len() / 3;
-        let coord = |c: usize, p: usize| if p < n { x[3 * index(p) + c] } else { PAD };
+        // Padding points far away and apart (a cluster kernel pairs padding with padding).
+        let coord = |c: usize, p: usize| match index(p) {
+            i if i < n => x[3 * i + c],
+            _ => PAD + p as f64,
+        };
         Soa {
             n,
             x: std::array::from_fn(|c| {
@@ -888,19 +894,16 @@ unsafe fn cut_pairs<L: Lanes64, const EXP: bool, const A: u32, const DIAG: bool>
 
 /// Cluster `ci` against its partners (ascending, the first is itself): adds the unscaled
 /// gradient to the window `g` of positions base.. (per coordinate: g[c·stride + p − base],
-/// stride = g.len()/3) and the energy to `e`.
+/// stride = g.len()/3) and returns the energy of these pairs (unscaled).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 unsafe fn cluster_row<L: Lanes64, const EXP: bool, const A: u32>(
     soa: &Soa,
-    k: Consts,
-    sw: Switch,
+    (k, sw): (Consts, Switch),
     ci: usize,
     partners: &[u32],
     base: usize,
     g: &mut [f64],
-    e: &mut NeumaierSum,
-) {
+) -> f64 {
     let stride = g.len() / 3;
     let i0 = ci * CLUSTER;
     let xi: [[f64; CLUSTER]; 3] =
@@ -930,38 +933,37 @@ unsafe fn cluster_row<L: Lanes64, const EXP: bool, const A: u32>(
             }
         }
     }
-    e.add(L::sum(acc_e));
     for (li, acc) in acc_i.iter().enumerate() {
         for (c, v) in acc.iter().enumerate() {
             g[c * stride + i0 + li - base] += L::sum(*v);
         }
     }
+    L::sum(acc_e)
 }
 
 macro_rules! cluster_entry {
     ($name:ident, $lanes:ty, $($feature:literal)?) => {
+        /// The clusters `first..first + energies.len()`, each one's energy to `energies`.
         $(#[target_feature(enable = $feature)])?
-        #[allow(clippy::too_many_arguments)]
         unsafe fn $name(
             soa: &Soa,
-            k: Consts,
-            sw: Switch,
-            exp: bool,
-            int_alpha: u32,
+            ks: (Consts, Switch),
+            (exp, int_alpha): (bool, u32),
             list: &ClusterList,
-            clusters: std::ops::Range<usize>,
-            base: usize,
+            (first, base): (usize, usize),
             g: &mut [f64],
-            e: &mut NeumaierSum,
+            energies: &mut [f64],
         ) {
             macro_rules! go {
                 ($a:literal) => {
-                    for ci in clusters {
-                        if exp {
-                            cluster_row::<$lanes, true, $a>(soa, k, sw, ci, list.partners(ci), base, g, e)
+                    for (k, e) in energies.iter_mut().enumerate() {
+                        let ci = first + k;
+                        let js = list.partners(ci);
+                        *e = if exp {
+                            cluster_row::<$lanes, true, $a>(soa, ks, ci, js, base, g)
                         } else {
-                            cluster_row::<$lanes, false, $a>(soa, k, sw, ci, list.partners(ci), base, g, e)
-                        }
+                            cluster_row::<$lanes, false, $a>(soa, ks, ci, js, base, g)
+                        };
                     }
                 };
             }
@@ -995,6 +997,20 @@ pub fn cutoff_energy_grad(
     x: &[f64],
     grad: &mut [f64],
 ) -> f64 {
+    let e = cutoff_cluster_energies(pot, isa, cut, list, x, grad);
+    e.iter().copied().sum::<NeumaierSum>().value()
+}
+
+/// As [`cutoff_energy_grad`], returning the energy of each cluster's pairs (cluster I holds
+/// the pairs of its points with the points of clusters J ≥ I; they sum to E_c).
+pub fn cutoff_cluster_energies(
+    pot: &Potential,
+    isa: Isa64,
+    cut: Cutoff,
+    list: &ClusterList,
+    x: &[f64],
+    grad: &mut [f64],
+) -> Vec<f64> {
     assert!(
         isa.available(),
         "{} is not available on this CPU",
@@ -1004,12 +1020,11 @@ pub fn cutoff_energy_grad(
         x.len().is_multiple_of(3) && grad.len() == x.len() && list.len() == x.len() / 3,
         "x and grad must be 3N long, for the list's N"
     );
-    let n = x.len() / 3;
-    if n < 2 {
-        grad.fill(0.0);
-        return 0.0;
-    }
     let nc = list.clusters();
+    if x.len() < 6 {
+        grad.fill(0.0);
+        return vec![0.0; nc];
+    }
     let order = list.order();
     let soa = Soa::gather(x, nc * CLUSTER, |p| order[p] as usize);
     let padded = soa.padded();
@@ -1035,15 +1050,12 @@ pub fn cutoff_energy_grad(
     bounds.dedup();
     type Entry = unsafe fn(
         &Soa,
-        Consts,
-        Switch,
-        bool,
-        u32,
+        (Consts, Switch),
+        (bool, u32),
         &ClusterList,
-        std::ops::Range<usize>,
-        usize,
+        (usize, usize),
         &mut [f64],
-        &mut NeumaierSum,
+        &mut [f64],
     );
     let entry: Entry = match isa {
         #[cfg(target_arch = "x86_64")]
@@ -1052,39 +1064,43 @@ pub fn cutoff_energy_grad(
         Isa64::Avx2 => clusters_avx2,
         _ => clusters_portable,
     };
+    let mut energies = vec![0.0; nc];
+    let mut runs: Vec<&mut [f64]> = Vec::new();
+    let mut rest = energies.as_mut_slice();
+    for w in bounds.windows(2) {
+        let (run, tail) = rest.split_at_mut(w[1] - w[0]);
+        runs.push(run);
+        rest = tail;
+    }
     // Each part writes the positions of its own clusters and their partners (≥ its first):
     // a window of the gradient, not all of it.
-    let sums: Vec<(usize, Vec<f64>, NeumaierSum)> = bounds
+    let windows: Vec<(usize, Vec<f64>)> = bounds
         .par_windows(2)
-        .map(|w| {
+        .zip(runs.into_par_iter())
+        .map(|(w, es)| {
             let last = (w[0]..w[1])
                 .filter_map(|ci| list.partners(ci).last())
                 .max()
                 .map_or(w[1], |&j| j as usize + 1);
             let base = w[0] * CLUSTER;
-            let stride = last * CLUSTER - base;
-            let (mut g, mut e) = (vec![0.0; 3 * stride], NeumaierSum::default());
+            let mut g = vec![0.0; 3 * (last * CLUSTER - base)];
             // SAFETY: `isa.available()` was asserted above.
             unsafe {
                 entry(
                     &soa,
-                    k,
-                    sw,
-                    exp,
-                    int_alpha,
+                    (k, sw),
+                    (exp, int_alpha),
                     list,
-                    w[0]..w[1],
-                    base,
+                    (w[0], base),
                     &mut g,
-                    &mut e,
+                    es,
                 )
             };
-            (base, g, e)
+            (base, g)
         })
         .collect();
     let mut g = vec![0.0; 3 * padded];
-    let mut e = NeumaierSum::default();
-    for (base, gs, es) in &sums {
+    for (base, gs) in &windows {
         let stride = gs.len() / 3;
         for c in 0..3 {
             g[c * padded + base..c * padded + base + stride]
@@ -1092,15 +1108,17 @@ pub fn cutoff_energy_grad(
                 .zip(&gs[c * stride..(c + 1) * stride])
                 .for_each(|(a, b)| *a += b);
         }
-        e.add(es.value());
     }
     // V_c'/r = −scale·s_c.
-    for (p, &i) in order.iter().enumerate().take(n) {
-        for c in 0..3 {
-            grad[3 * i as usize + c] = -scale * g[c * padded + p];
+    for (p, &i) in order.iter().enumerate() {
+        if i != PADDING {
+            for c in 0..3 {
+                grad[3 * i as usize + c] = -scale * g[c * padded + p];
+            }
         }
     }
-    scale * e.value()
+    energies.iter_mut().for_each(|e| *e *= scale);
+    energies
 }
 
 #[cfg(test)]
