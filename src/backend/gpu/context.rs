@@ -13,6 +13,9 @@ pub mod wgsl {
     pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
     pub const STEP: &str = include_str!("../../../shaders/step.wgsl");
     pub const PROBE: &str = include_str!("../../../shaders/probe.wgsl");
+    pub const SWITCH: &str = include_str!("../../../shaders/switch.wgsl");
+    pub const SWITCH_PROBE: &str = include_str!("../../../shaders/switch_probe.wgsl");
+    pub const CELLS: &str = include_str!("../../../shaders/cells.wgsl");
 
     /// Every module as the device compiles it: (name, source).
     pub fn modules() -> Vec<(&'static str, String)> {
@@ -23,6 +26,9 @@ pub mod wgsl {
             ("reduce", format!("{SUM}\n{REDUCE}")),
             ("step", STEP.to_string()),
             ("probe", format!("{POTENTIAL}\n{PROBE}")),
+            ("switch", SWITCH.to_string()),
+            ("switch_probe", format!("{SWITCH}\n{SWITCH_PROBE}")),
+            ("cells", format!("{POTENTIAL}\n{SUM}\n{SWITCH}\n{CELLS}")),
         ]
     }
 }

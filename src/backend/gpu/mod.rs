@@ -3,6 +3,7 @@
 //! 16 bytes per step; L-BFGS uploads points and reads gradients once per evaluation.
 
 pub mod context;
+pub mod cutoff;
 
 use super::{Backend, GdEngine, GdState, Precision};
 use crate::error::{GpuError, Result};
@@ -11,6 +12,7 @@ use crate::sphere::split_f32;
 use crate::sum::NeumaierSum;
 use bytemuck::{Pod, Zeroable};
 pub use context::{list_adapters, pick_adapter, AdapterReport, Gpu, GpuOptions};
+pub use cutoff::GpuCutoff;
 use std::sync::{Arc, Mutex};
 use wgpu::util::DeviceExt;
 
