@@ -3,6 +3,7 @@
 
 mod common;
 
+use common::{first_peak_std_over_mean, run, stderr};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -284,4 +285,81 @@ fn cell_structs_match_rust_layouts() {
         )
     );
     assert_eq!(std::mem::offset_of!(gc::CellParams, sw), 32);
+}
+
+/// `run --backend gpu --cutoff 8` at N = 4002 (LP(20,0)) converges, through the f64 polish
+/// on the twin, to the minimum `--cutoff 8` reaches on the CPU: energy to 1e-9, first-peak
+/// STD/mean to 1e-6.
+#[test]
+fn cli_gpu_cutoff_reaches_the_cpu_cutoff_minimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let go = |backend: &str| {
+        let out = dir.path().join(format!("{backend}.csv"));
+        let o = run(&[
+            "run",
+            "lp",
+            "--m",
+            "20",
+            "--n",
+            "0",
+            "--cutoff",
+            "8",
+            "--backend",
+            backend,
+            "--json",
+            "-q",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{backend}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (v, PointSet::read(&out).unwrap().0)
+    };
+    let (cpu, cpu_pts) = go("auto");
+    let (gpu, gpu_pts) = go("gpu");
+    eprintln!(
+        "gpu: {} {} {} ; cpu: {} {}",
+        gpu["backend"], gpu["stop"], gpu["energy"], cpu["stop"], cpu["energy"]
+    );
+    assert!(
+        gpu["backend"].as_str().unwrap().starts_with("gpu-cutoff"),
+        "{}",
+        gpu["backend"]
+    );
+    for v in [&cpu, &gpu] {
+        assert_eq!(v["stop"].as_str(), Some("converged"), "{v}");
+        assert_eq!(v["cutoff"]["rc_r0"].as_f64(), Some(8.0));
+    }
+    let (ec, eg) = (
+        cpu["energy"].as_f64().unwrap(),
+        gpu["energy"].as_f64().unwrap(),
+    );
+    assert!(((eg - ec) / ec).abs() <= 1e-9, "energy {eg} vs cpu {ec}");
+    let (sc, sg) = (
+        first_peak_std_over_mean(&cpu_pts),
+        first_peak_std_over_mean(&gpu_pts),
+    );
+    assert!((sg - sc).abs() <= 1e-6, "STD/mean {sg} vs cpu {sc}");
+    // Neighbours within rc (the device's count): 64·4η ≈ 232 in the continuum.
+    let k = gpu["cutoff"]["neighbours"].as_f64().unwrap();
+    assert!((200.0..260.0).contains(&k), "{k}");
+    // Other backends with a cutoff: a clear error naming the flags.
+    let o = run(&[
+        "run",
+        "lp",
+        "--m",
+        "3",
+        "--n",
+        "3",
+        "--cutoff",
+        "6",
+        "--backend",
+        "cpu-f64",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--backend gpu") && stderr(&o).contains("--cutoff none"),
+        "{}",
+        stderr(&o)
+    );
 }

@@ -82,6 +82,21 @@ impl BackendArgs {
             _ => self.build(pot),
         }
     }
+
+    /// The GPU cutoff backend (`--backend gpu --cutoff`) for N points, rc in units of r0;
+    /// its buffer limit is checked against N first, as [`BackendArgs::build_for`] does.
+    pub fn gpu_cutoff(
+        &self,
+        pot: Potential,
+        rc_r0: f64,
+        n: usize,
+    ) -> anyhow::Result<gpu::GpuCutoff> {
+        let opts = gpu_options(self.adapter.adapter.as_deref());
+        let a = gpu::pick_adapter(&opts, false).explained()?;
+        let g = gpu::GpuCutoff::with_rc_units(pot, rc_r0, &a, &opts).map_err(explain)?;
+        g.check_fits(n).map_err(|e| explain(e.into()))?;
+        Ok(g)
+    }
 }
 
 /// --max-memory.

@@ -246,9 +246,9 @@ fn optimize_and_report(
             start: bound,
         } => {
             anyhow::ensure!(
-                o.backend.backend == BackendKind::Auto,
-                "--cutoff runs on the CPU in f64 (cpu-f64-cutoff); drop --backend {} or use \
-                 --cutoff none",
+                matches!(o.backend.backend, BackendKind::Auto | BackendKind::Gpu),
+                "--cutoff runs on the CPU in f64 (cpu-f64-cutoff) or with --backend gpu \
+                 (gpu-cutoff); drop --backend {} or use --cutoff none",
                 o.backend.backend.name()
             );
             anyhow::ensure!(
@@ -263,11 +263,19 @@ fn optimize_and_report(
         }
         Resolved::AllPairs { .. } => None,
     };
+    // --backend gpu: the same cutoff on the GPU, finished in f64 on `cut`'s function.
+    let mut gpu_cut = match &cut {
+        Some((_, _, rc_r0)) if o.backend.backend == BackendKind::Gpu => {
+            Some(o.backend.gpu_cutoff(pot, *rc_r0, start.len())?)
+        }
+        _ => None,
+    };
     let all_pairs_sum = cut.is_none();
     let mut all_pairs;
-    let b: &mut dyn Backend = match cut.as_mut() {
-        Some((c, _, _)) => c,
-        None => {
+    let b: &mut dyn Backend = match (cut.as_mut(), gpu_cut.as_mut()) {
+        (_, Some(g)) => g,
+        (Some((c, _, _)), None) => c,
+        (None, None) => {
             all_pairs = match backend {
                 Some(b) => b,
                 None => build_backend(start.len(), o)?,
@@ -366,8 +374,12 @@ fn optimize_and_report(
                 auto: o.cutoff.cutoff == Mode::Auto,
                 tol: (o.cutoff.cutoff == Mode::Auto).then_some(tol),
                 start: *bound,
-                neighbours: 2.0 * c.list().entries() as f64 / start.len() as f64,
-                list_builds: c.list().builds(),
+                neighbours: gpu_cut
+                    .as_ref()
+                    .map_or(2.0 * c.list().entries() as f64 / start.len() as f64, |g| {
+                        g.neighbours()
+                    }),
+                list_builds: gpu_cut.as_ref().map_or(c.list().builds(), |g| g.sorts()),
             },
         ),
         None => RunSummary::new(

@@ -57,7 +57,8 @@ pub struct CutoffSummary {
     pub auto: bool,
     /// The tolerance on the relative tangential gradient error (auto).
     pub tol: Option<f64>,
-    /// Mean neighbours per point within rc + skin (the lists' length), and list builds.
+    /// Mean neighbours per point within rc + skin (the lists' length), and list builds;
+    /// for gpu-cutoff, which keeps no lists, the pairs within rc and its cell sorts.
     pub neighbours: f64,
     pub list_builds: usize,
     /// The continuum energy of the pairs left out, added to the energies.
