@@ -247,10 +247,16 @@ impl RunSummary {
             ("time", format!("{:.3} s", self.seconds)),
         ];
         if let Some(c) = &self.cutoff {
+            // gpu-cutoff keeps no lists: it counts the pairs within rc and sorts by cell.
+            let (within, builds) = if self.backend.starts_with("gpu-cutoff") {
+                ("rc", "cell sorts")
+            } else {
+                ("rc + skin", "list builds")
+            };
             rows.push((
                 "cutoff",
                 format!(
-                    "rc = {:.3} r0{}, {:.0} neighbours per point (rc + skin), {} list builds",
+                    "rc = {:.3} r0{}, {:.0} neighbours per point ({within}), {} {builds}",
                     c.rc_r0,
                     if c.auto { " (auto)" } else { "" },
                     c.neighbours,
