@@ -363,3 +363,35 @@ fn cli_gpu_cutoff_reaches_the_cpu_cutoff_minimum() {
         stderr(&o)
     );
 }
+
+/// More workgroups than one dispatch dimension holds (65 535): with one invocation per
+/// workgroup, N = 70 000 needs a 2D dispatch, and every row is still evaluated once.
+#[test]
+fn dispatches_beyond_65535_workgroups_cover_every_row() {
+    let set = generate::random(70_000, 3).unwrap();
+    let x = set.to_flat();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
+    let rc = 6.0 * pot.r0;
+    let opts = GpuOptions {
+        workgroup: 1,
+        ..GpuOptions::default()
+    };
+    let mut gpu = GpuCutoff::new(pot, rc, pot.r0, &opts).unwrap();
+    let (mut g, mut g_ref) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+    let e = gpu.energy_grad(&x, &mut g).unwrap();
+    let e_ref = CutoffBackend::new(pot, rc, pot.r0)
+        .unwrap()
+        .energy_grad(&x, &mut g_ref)
+        .unwrap();
+    let mean = unisphere::sphere::mean_norm(&g_ref);
+    let worst = g
+        .chunks_exact(3)
+        .zip(g_ref.chunks_exact(3))
+        .map(|(a, b)| {
+            let b = DVec3::from_slice(b);
+            (DVec3::from_slice(a) - b).length() / b.length().max(mean)
+        })
+        .fold(0.0, f64::max);
+    assert!(worst <= ROW_TOL, "{worst:.2e}");
+    assert!(((e - e_ref) / e_ref).abs() <= ENERGY_TOL);
+}

@@ -125,7 +125,8 @@ impl LimitArgs {
 #[derive(Args, Debug, Clone)]
 pub struct CutoffArgs {
     /// Sum only the pairs closer than rc (Verlet neighbour lists, O(N·k) per evaluation, f64
-    /// on the CPU): auto picks the smallest rc whose error bound on the relative tangential
+    /// on the CPU; optimize/run with --backend gpu: points sorted by cell on the GPU, f32
+    /// pairs finished in f64 on the same cutoff): auto picks the smallest rc whose error bound on the relative tangential
     /// gradient is ≤ --cutoff-tol (all pairs for long-range potentials: α ≤ 3 without an
     /// exponential); RC is rc in units of r0; none sums all pairs. Energies get the
     /// continuum tail of the pairs left out.
