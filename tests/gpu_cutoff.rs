@@ -150,6 +150,9 @@ fn compare_rows(set: &PointSet, pot: Potential, rc_r0: f64) -> RowErrors {
 /// ≤ 5.2e-7 on random points (whose largest rows, close pairs, count against themselves);
 /// 3× the larger. The f32 pair terms resolve the relative gradient to ~1e-5 (DESIGN.md).
 const ROW_TOL: f64 = 5e-5;
+/// On LP sets, which have no close pairs, relative to the mean gradient norm itself:
+/// measured ≤ 4.4e-5 (the worst rows have |∇E_i| ≈ 2.6× the mean); 2.3×.
+const MEAN_TOL_LP: f64 = 1e-4;
 /// The energy is summed in f64 from f32 row sums: what is left is the f32 pair terms'
 /// rounding, partly systematic; measured ≤ 1.0e-7; 4×.
 const ENERGY_TOL: f64 = 4e-7;
@@ -159,10 +162,10 @@ const ENERGY_TOL: f64 = 4e-7;
 #[test]
 fn gpu_cutoff_equals_cpu_cutoff_at_n_1e5() {
     let sets = [
-        generate::random(100_000, 2026).unwrap(),
-        generate::lp(58, 58).unwrap(),
+        (false, generate::random(100_000, 2026).unwrap()),
+        (true, generate::lp(58, 58).unwrap()),
     ];
-    for set in &sets {
+    for (lp, set) in &sets {
         for (kind, alpha, rc_r0) in [(Kind::V3, 7.0, 8.0), (Kind::V4, 6.0, 10.0)] {
             let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
             let err = compare_rows(set, pot, rc_r0);
@@ -180,6 +183,11 @@ fn gpu_cutoff_equals_cpu_cutoff_at_n_1e5() {
                 err.of_row <= ROW_TOL,
                 "{kind}: {:.2e} of the row",
                 err.of_row
+            );
+            assert!(
+                !lp || err.of_mean <= MEAN_TOL_LP,
+                "{kind}: {:.2e} of the mean",
+                err.of_mean
             );
             assert!(
                 err.energy <= ENERGY_TOL,

@@ -9,9 +9,10 @@
 //! counts per point. Memory is O(N) on host and device: 40 bytes per point on the device
 //! plus 4 bytes per cell of the grid (≤ 160³).
 //!
-//! Sorted every evaluation, not kept with a skin: the sort is O(N) host work, a few percent
-//! of an evaluation on lavapipe (numbers in the module's report), while a skin would grow
-//! the cells, and with them the candidates every invocation loops over, by ((rc + skin)/rc)².
+//! Sorted every evaluation, not kept with a skin: the sort is O(N) host work, 0.5–0.7 % of
+//! an evaluation on lavapipe (V3 α = 7, rc = 8 r0, N = 1e4–1e6: 0.75 ms of 75 ms, 53 ms of
+//! 7.5 s; examples/gpu_cutoff_bench), while a skin would grow the cells, and with them the
+//! candidates every invocation loops over, by ((rc + skin)/rc)² (1.27× at the default skin).
 
 use super::context::{self, AdapterReport, Gpu, GpuOptions};
 use super::split;
