@@ -82,6 +82,21 @@ impl BackendArgs {
             _ => self.build(pot),
         }
     }
+
+    /// The GPU cutoff backend (`--backend gpu --cutoff`) for N points, rc in units of r0;
+    /// its buffer limit is checked against N first, as [`BackendArgs::build_for`] does.
+    pub fn gpu_cutoff(
+        &self,
+        pot: Potential,
+        rc_r0: f64,
+        n: usize,
+    ) -> anyhow::Result<gpu::GpuCutoff> {
+        let opts = gpu_options(self.adapter.adapter.as_deref());
+        let a = gpu::pick_adapter(&opts, false).explained()?;
+        let g = gpu::GpuCutoff::with_rc_units(pot, rc_r0, &a, &opts).map_err(explain)?;
+        g.check_fits(n).map_err(|e| explain(e.into()))?;
+        Ok(g)
+    }
 }
 
 /// --max-memory.
@@ -110,7 +125,8 @@ impl LimitArgs {
 #[derive(Args, Debug, Clone)]
 pub struct CutoffArgs {
     /// Sum only the pairs closer than rc (Verlet neighbour lists, O(N·k) per evaluation, f64
-    /// on the CPU): auto picks the smallest rc whose error bound on the relative tangential
+    /// on the CPU; optimize/run with --backend gpu: points sorted by cell on the GPU, f32
+    /// pairs finished in f64 on the same cutoff): auto picks the smallest rc whose error bound on the relative tangential
     /// gradient is ≤ --cutoff-tol (all pairs for long-range potentials: α ≤ 3 without an
     /// exponential); RC is rc in units of r0; none sums all pairs. Energies get the
     /// continuum tail of the pairs left out.
