@@ -7,6 +7,7 @@
 //! 0.8·|φ'(0)| — so f32 backends keep converging on their (accurate) gradients. Steps are
 //! capped so no point moves more than half the typical spacing.
 
+use super::precondition::{self, Laplacian};
 use super::{Evaluator, Options, PhaseEnd, StopReason};
 use crate::error::Result;
 use crate::potential::default_r0;
@@ -72,6 +73,20 @@ pub(super) fn minimize(
     let (mut y_new, mut x_new, mut len_new, mut g_new) =
         (vec![0.0; dim], vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
     let mut history: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new(); // (s, Δg, 1/(s·Δg))
+    // H₀ = γ·M: M the Laplacian preconditioner at large N (built at the start), else I.
+    let pre = (n >= precondition::MIN_N).then(|| Laplacian::new(&x, spacing));
+    let mut m_dg = vec![0.0; if pre.is_some() { dim } else { 0 }];
+    let precondition = |v: &mut Vec<f64>, x: &[f64], scratch: &mut Vec<f64>| {
+        if let Some(p) = &pre {
+            scratch.resize(v.len(), 0.0);
+            p.solve(v, scratch);
+            std::mem::swap(v, scratch);
+            project_tangent(x, v);
+        }
+    };
+    let mut scratch = Vec::new();
+    // y·M·y of the newest curvature pair (y·y without a preconditioner).
+    let mut newest_ymy = 0.0;
     let mut d = vec![0.0; dim];
     let mut alpha = [0.0; HISTORY];
     let (mut steps, mut stalled, mut best) = (0, 0, (energy, grad, dot(&g, &g)));
@@ -95,11 +110,12 @@ pub(super) fn minimize(
             alpha[k] = rho * dot(s, &d);
             d.iter_mut().zip(yk).for_each(|(di, v)| *di -= alpha[k] * v);
         }
+        precondition(&mut d, &x, &mut scratch);
         let gamma = match (history.back(), gamma0) {
-            (Some((_, yk, rho)), _) => 1.0 / (rho * dot(yk, yk)),
+            (Some((_, _, rho)), _) => 1.0 / (rho * newest_ymy),
             // The scale an earlier phase learned, until this one has its own.
-            (None, Some(g0)) if steps == 0 => g0,
-            (None, _) => 0.1 * spacing / max_norm(&g).max(f64::MIN_POSITIVE),
+            (None, Some(g0)) if steps == 0 && pre.is_none() => g0,
+            (None, _) => 0.1 * spacing / max_norm(&d).max(f64::MIN_POSITIVE),
         };
         last_gamma = gamma;
         d.iter_mut().for_each(|v| *v *= gamma);
@@ -114,8 +130,10 @@ pub(super) fn minimize(
         if slope >= 0.0 {
             // Not a descent direction (noise or a bad curvature pair): restart from −∇f.
             history.clear();
-            let scale = 0.1 * spacing / max_norm(&g).max(f64::MIN_POSITIVE);
-            d.iter_mut().zip(&g).for_each(|(di, gi)| *di = -scale * gi);
+            d.copy_from_slice(&g);
+            precondition(&mut d, &x, &mut scratch);
+            let scale = 0.1 * spacing / max_norm(&d).max(f64::MIN_POSITIVE);
+            d.iter_mut().for_each(|di| *di *= -scale);
             slope = dot(&g, &d);
         }
         // Cap the largest point move at half the spacing.
@@ -157,6 +175,13 @@ pub(super) fn minimize(
             if history.len() == HISTORY {
                 history.pop_front();
             }
+            newest_ymy = if pre.is_some() {
+                m_dg.copy_from_slice(&dg);
+                precondition(&mut m_dg, &x_new, &mut scratch);
+                dot(&dg, &m_dg)
+            } else {
+                dot(&dg, &dg)
+            };
             history.push_back((s, dg, 1.0 / sy));
         }
         std::mem::swap(&mut y, &mut y_new);

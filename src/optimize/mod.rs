@@ -12,6 +12,7 @@
 mod gd;
 pub mod hessian;
 mod lbfgs;
+pub mod precondition;
 
 use crate::backend::{engine::checked_eval, Backend, Precision};
 use crate::error::{Error, Result, Setting};

@@ -1,0 +1,152 @@
+//! A preconditioner for L-BFGS at large N. Near a uniform minimum the Hessian acts on long
+//! waves like an elastic operator, ∝ k², so its condition number grows as N and plain
+//! L-BFGS needs ever more steps (LP(58,58) under V3 α = 7: over 1100). The graph Laplacian L
+//! of the nearest-neighbour graph has the same k² behaviour at a tiny fraction of an
+//! evaluation's cost, so H₀ = γ·p(L + cI), with p a fixed Chebyshev polynomial ≈ (L + cI)⁻¹,
+//! takes most of that growth away (after Packwood et al., J. Chem. Phys. 144, 164109, 2016,
+//! who use an exact solve; a fixed polynomial is a linear, symmetric, positive operator, as
+//! a quasi-Newton H₀ must be, and needs no factorization).
+
+use crate::backend::neighbours::CellGrid;
+use rayon::prelude::*;
+
+/// From this N on L-BFGS is preconditioned (below it the plain method converges in a few
+/// hundred steps and its results stay as they were).
+pub const MIN_N: usize = 20_000;
+/// Neighbours closer than this many spacings (r0) are joined: the first shell of a
+/// near-hexagonal set (at ~1 r0; the second is at √3 r0).
+const REACH: f64 = 1.4;
+/// Degree of the Chebyshev polynomial: it inverts L + cI to ~30 % over a condition number of
+/// ~DEGREE², so waves down to ~1/DEGREE of the longest-to-shortest range are preconditioned.
+const DEGREE: usize = 40;
+
+/// p(L + cI), the Chebyshev approximation of (L + cI)⁻¹, applied per coordinate.
+pub struct Laplacian {
+    offsets: Vec<usize>,
+    nbrs: Vec<u32>,
+    /// The spectrum of L + cI lies in [lo, hi].
+    lo: f64,
+    hi: f64,
+}
+
+impl Laplacian {
+    /// The graph of the points `x` (flat, 3N, unit vectors) joined within REACH·`spacing`.
+    pub fn new(x: &[f64], spacing: f64) -> Laplacian {
+        let n = x.len() / 3;
+        let reach = REACH * spacing;
+        let grid = CellGrid::new(x, reach);
+        let rows: Vec<Vec<u32>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut v = Vec::with_capacity(8);
+                grid.for_each_near(grid.rank[i] as usize, |q, d2| {
+                    if d2 < reach * reach {
+                        v.push(grid.order[q]);
+                    }
+                });
+                v.sort_unstable();
+                v
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        let mut nbrs = Vec::new();
+        let mut max_degree = 0;
+        for r in rows {
+            max_degree = max_degree.max(r.len());
+            nbrs.extend_from_slice(&r);
+            offsets.push(nbrs.len());
+        }
+        // Gershgorin: λ(L) ≤ 2·max degree. c makes the condition number the polynomial's.
+        let top = 2.0 * max_degree.max(1) as f64;
+        let c = top / (DEGREE * DEGREE) as f64;
+        Laplacian {
+            offsets,
+            nbrs,
+            lo: c,
+            hi: top + c,
+        }
+    }
+
+    /// out = (L + cI) z, z per coordinate (flat, 3N).
+    fn apply(&self, z: &[f64], out: &mut [f64]) {
+        let c = self.lo;
+        out.par_chunks_exact_mut(3).enumerate().for_each(|(i, o)| {
+            let js = &self.nbrs[self.offsets[i]..self.offsets[i + 1]];
+            for k in 0..3 {
+                let zi = z[3 * i + k];
+                let mut s = c * zi;
+                for &j in js {
+                    s += zi - z[3 * j as usize + k];
+                }
+                o[k] = s;
+            }
+        });
+    }
+
+    /// z = p(L + cI)·g: DEGREE steps of the Chebyshev iteration for (L + cI) z = g from 0
+    /// (Saad, Iterative Methods, Alg. 12.1), a fixed polynomial in L + cI.
+    pub fn solve(&self, g: &[f64], z: &mut [f64]) {
+        let (theta, delta) = (0.5 * (self.hi + self.lo), 0.5 * (self.hi - self.lo));
+        let sigma = theta / delta;
+        let mut rho = 1.0 / sigma;
+        let mut r = g.to_vec();
+        let mut d: Vec<f64> = r.iter().map(|v| v / theta).collect();
+        let mut pd = vec![0.0; g.len()];
+        z.fill(0.0);
+        for _ in 0..DEGREE {
+            z.par_iter_mut().zip(&d).for_each(|(a, b)| *a += b);
+            self.apply(&d, &mut pd);
+            r.par_iter_mut().zip(&pd).for_each(|(a, b)| *a -= b);
+            let rho_new = 1.0 / (2.0 * sigma - rho);
+            let (a, b) = (rho_new * rho, 2.0 * rho_new / delta);
+            d.par_iter_mut().zip(&r).for_each(|(di, ri)| *di = a * *di + b * ri);
+            rho = rho_new;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On an LP set p(L + cI) is symmetric and positive, and inverts L + cI to ~30 % on
+    /// long waves (a smooth field) and on short ones (noise).
+    #[test]
+    fn chebyshev_inverts_the_laplacian_and_is_symmetric_positive() {
+        let set = crate::generate::lp(12, 12).unwrap();
+        let x = set.to_flat();
+        let n = set.len();
+        let l = Laplacian::new(&x, crate::potential::default_r0(n));
+        let mut s = 7u64;
+        let mut noise = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let a: Vec<f64> = (0..3 * n).map(|_| noise()).collect();
+        let b: Vec<f64> = (0..3 * n).map(|_| noise()).collect();
+        let smooth: Vec<f64> = x.iter().map(|v| (3.0 * v).sin()).collect();
+        let (mut pa, mut pb) = (vec![0.0; 3 * n], vec![0.0; 3 * n]);
+        l.solve(&a, &mut pa);
+        l.solve(&b, &mut pb);
+        let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(p, q)| p * q).sum::<f64>();
+        let (ab, ba) = (dot(&a, &pb), dot(&b, &pa));
+        assert!((ab - ba).abs() <= 1e-10 * ab.abs().max(1.0), "{ab} vs {ba}");
+        assert!(dot(&a, &pa) > 0.0);
+        for f in [&a, &smooth] {
+            let mut z = vec![0.0; 3 * n];
+            l.solve(f, &mut z);
+            let mut back = vec![0.0; 3 * n];
+            l.apply(&z, &mut back);
+            let err = dot(
+                &back.iter().zip(f.iter()).map(|(p, q)| p - q).collect::<Vec<_>>(),
+                &back.iter().zip(f.iter()).map(|(p, q)| p - q).collect::<Vec<_>>(),
+            )
+            .sqrt()
+                / dot(f, f).sqrt();
+            assert!(err < 0.3, "residual {err}");
+        }
+    }
+}
