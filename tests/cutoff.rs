@@ -476,3 +476,59 @@ fn cli_measure_cutoff_energy_is_within_its_bound() {
     );
     assert!(bound < 1e-4, "{bound}");
 }
+
+/// `sweep --cutoff RC` runs each case on the cutoff backend: the row's energy is the
+/// cutoff energy (tail added) of the same minimum `run --cutoff RC` reaches, bit for bit in
+/// the points, and its first peak is that of the run's points.
+#[test]
+fn sweep_with_a_cutoff_equals_run_with_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (t, pts, o) = (
+        dir.path().join("t.csv"),
+        dir.path().join("pts"),
+        dir.path().join("o.npy"),
+    );
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let args = ["-p", "v4", "-a", "6", "--cutoff", "7"];
+    let mut sweep = vec!["sweep", "lp", "--mn", "9:4"];
+    sweep.extend(args);
+    let (ts, ps, os) = (s(&t), s(&pts), s(&o));
+    sweep.extend(["--save-points", &ps, "-o", &ts, "-q"]);
+    let r = run(&sweep);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let mut single = vec!["run", "lp", "--m", "9", "--n", "4"];
+    single.extend(args);
+    single.extend(["-o", &os, "--json", "-q"]);
+    let r = run(&single);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let summary: serde_json::Value = serde_json::from_str(&stdout(&r)).unwrap();
+    let rows = unisphere::experiments::table::read(&t).unwrap();
+    assert_eq!(rows.len(), 1);
+    let row = &rows[0];
+    assert_eq!(row.stop, "converged");
+    assert!(row.backend.contains("cutoff"), "{}", row.backend);
+    let saved = std::fs::read_dir(&pts)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let (a, b) = (
+        PointSet::read(&saved).unwrap().0,
+        PointSet::read(&o).unwrap().0,
+    );
+    for (p, q) in a.points.iter().zip(&b.points) {
+        assert_eq!(
+            p.to_array().map(f64::to_bits),
+            q.to_array().map(f64::to_bits)
+        );
+    }
+    assert_eq!(row.energy, summary["energy"].as_f64().unwrap());
+    // The row's STD/mean is the measure of those points.
+    let want = first_peak_std_over_mean(&b);
+    assert!(
+        (row.fp_std_over_mean - want).abs() <= 1e-12 * want,
+        "{} vs {want}",
+        row.fp_std_over_mean
+    );
+}

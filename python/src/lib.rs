@@ -429,6 +429,7 @@ fn sweep<'py>(
             ..opt::Options::default()
         },
         nu,
+        ..Settings::default()
     };
     let cases = grid.cases();
     let (rows, sets, raised) = py

@@ -124,12 +124,13 @@ impl LimitArgs {
 /// --cutoff, --cutoff-tol.
 #[derive(Args, Debug, Clone)]
 pub struct CutoffArgs {
-    /// Sum only the pairs closer than rc (Verlet neighbour lists, O(N·k) per evaluation, f64
-    /// on the CPU; optimize/run with --backend gpu: points sorted by cell on the GPU, f32
-    /// pairs finished in f64 on the same cutoff): auto picks the smallest rc whose error bound on the relative tangential
-    /// gradient is ≤ --cutoff-tol (all pairs for long-range potentials: α ≤ 3 without an
-    /// exponential); RC is rc in units of r0; none sums all pairs. Energies get the
-    /// continuum tail of the pairs left out.
+    /// Sum only the pairs closer than rc (cluster pair lists with a skin, O(N·k) per
+    /// evaluation, f64 SIMD on all cores; optimize/run with --backend gpu: points sorted by
+    /// cell on the GPU, f32 pairs finished in f64 on the same cutoff): auto picks the
+    /// smallest rc whose error bound on the relative tangential gradient is ≤ --cutoff-tol
+    /// (all pairs for long-range potentials: α ≤ 3 without an exponential); RC is rc in
+    /// units of r0; none sums all pairs. Energies get the continuum tail of the pairs left
+    /// out. The way to N ≈ 10⁶ (`run lp --m 183 --n 183 --cutoff auto`).
     #[arg(
         long,
         default_value = "none",

@@ -140,6 +140,8 @@ pub struct GridArgs {
     /// ν of the separation ratio R.
     #[arg(long, default_value_t = 100)]
     pub nu: usize,
+    #[command(flatten)]
+    pub cutoff: crate::cli::args::CutoffArgs,
     /// Print the table of the rows this run made to stdout when done.
     #[arg(long)]
     pub print: bool,
@@ -349,6 +351,12 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
     let total = cases.len();
     cases.retain(|c| !done.contains(&c.key()));
     let skipped = total - cases.len();
+    anyhow::ensure!(
+        g.cutoff.cutoff == unisphere::backend::cutoff::Mode::None || g.backend == BackendKind::Auto,
+        "--cutoff runs on the CPU in f64 (cpu-f64-cutoff) in a sweep; drop --backend {} or use \
+         --cutoff none",
+        g.backend.name()
+    );
     let settings = Settings {
         backend: g.backend,
         gpu: gpu_options(g.adapter.as_deref()),
@@ -358,6 +366,8 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
             ..Options::default()
         },
         nu: g.nu,
+        cutoff: g.cutoff.cutoff,
+        cutoff_tol: g.cutoff.cutoff_tol,
     };
     let jobs = g.jobs.unwrap_or(match g.backend {
         BackendKind::Gpu => 1,

@@ -7,6 +7,7 @@
 //! same bits whether its case ran alone or beside others.
 
 use super::perturb::perturb;
+use crate::backend::cutoff::{self, CutoffBackend};
 use crate::backend::{self, gpu::GpuOptions, BackendKind};
 use crate::error::{Error, Result};
 use crate::generate;
@@ -342,6 +343,11 @@ pub struct Settings {
     pub options: Options,
     /// ν of the separation ratio R.
     pub nu: usize,
+    /// Pairs within rc only (resolved per case at its start); energies then are cutoff
+    /// energies with the continuum tail, within the bound `--cutoff auto` meets.
+    pub cutoff: cutoff::Mode,
+    /// The tolerance `auto` meets on the relative tangential gradient (default gtol/10).
+    pub cutoff_tol: Option<f64>,
 }
 
 impl Default for Settings {
@@ -351,6 +357,8 @@ impl Default for Settings {
             gpu: GpuOptions::default(),
             options: Options::default(),
             nu: 100,
+            cutoff: cutoff::Mode::None,
+            cutoff_tol: None,
         }
     }
 }
@@ -371,7 +379,7 @@ pub fn start_points(
     }
     let set = if case.pre_gd {
         match minimize(&set, case, settings, stop)? {
-            Some(out) => out.points,
+            Some((out, _)) => out.points,
             None => return Ok(None),
         }
     } else {
@@ -391,15 +399,30 @@ fn minimize(
     case: &Case,
     settings: &Settings,
     stop: &dyn Observer,
-) -> Result<Option<optimize::Outcome>> {
+) -> Result<Option<(optimize::Outcome, Option<f64>)>> {
     let pot = potential(case, set.len())?;
-    let mut backend = backend::make_with(settings.backend, pot, &settings.gpu)?;
+    let rc = rc_of(&pot, set, settings)?;
+    let mut backend: Box<dyn backend::Backend> = match rc {
+        Some(rc) => Box::new(CutoffBackend::new(pot, rc, cutoff::DEFAULT_SKIN * pot.r0)?),
+        None => backend::make_with(settings.backend, pot, &settings.gpu)?,
+    };
     let opts = Options {
         method: case.method,
         ..settings.options.clone()
     };
     let out = optimize::optimize_observed(set, backend.as_mut(), &opts, &mut Stop(stop))?;
-    Ok((out.reason != optimize::StopReason::Interrupted).then_some(out))
+    Ok((out.reason != optimize::StopReason::Interrupted).then_some((out, rc)))
+}
+
+/// The cutoff chord of a case from its start, or None for all pairs.
+fn rc_of(pot: &Potential, start: &PointSet, settings: &Settings) -> Result<Option<f64>> {
+    let tol = settings.cutoff_tol.unwrap_or(settings.options.gtol / 10.0);
+    Ok(
+        match cutoff::resolve(settings.cutoff, pot, &start.to_flat(), tol)? {
+            cutoff::Resolved::Cutoff { rc_r0, .. } => Some(rc_r0 * pot.r0),
+            cutoff::Resolved::AllPairs { .. } => None,
+        },
+    )
 }
 
 /// Passes only the stop request of a shared observer (a sweep's cases run in parallel).
@@ -426,7 +449,7 @@ pub fn run_case(case: &Case, settings: &Settings, stop: &dyn Observer) -> CaseRe
         });
     }
     let pot = potential(case, n)?;
-    let Some(out) = minimize(&start, case, settings, stop)? else {
+    let Some((out, rc)) = minimize(&start, case, settings, stop)? else {
         return Ok(None);
     };
     let backend_name = out
@@ -435,7 +458,13 @@ pub fn run_case(case: &Case, settings: &Settings, stop: &dyn Observer) -> CaseRe
         .map(|p| p.backend.clone())
         .unwrap_or_default();
     let seconds = clock.elapsed().as_secs_f64();
-    let (energy, _) = energy_and_min_distance(&pot, &out.points.points);
+    let energy = match rc {
+        Some(rc) => {
+            let x = out.points.to_flat();
+            cutoff::eval_direct(&pot, rc, &x, &mut vec![0.0; x.len()])
+        }
+        None => energy_and_min_distance(&pot, &out.points.points).0,
+    };
     let report = measure::measure(
         &out.points,
         &measure::Options {

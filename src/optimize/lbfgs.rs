@@ -73,7 +73,7 @@ pub(super) fn minimize(
     let (mut y_new, mut x_new, mut len_new, mut g_new) =
         (vec![0.0; dim], vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
     let mut history: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new(); // (s, Δg, 1/(s·Δg))
-    // H₀ = γ·M: M the Laplacian preconditioner at large N (built at the start), else I.
+                                                                            // H₀ = γ·M: M the Laplacian preconditioner at large N (built at the start), else I.
     let pre = (n >= precondition::MIN_N).then(|| Laplacian::new(&x, spacing));
     let mut m_dg = vec![0.0; if pre.is_some() { dim } else { 0 }];
     let precondition = |v: &mut Vec<f64>, x: &[f64], scratch: &mut Vec<f64>| {

@@ -100,7 +100,9 @@ impl Laplacian {
             r.par_iter_mut().zip(&pd).for_each(|(a, b)| *a -= b);
             let rho_new = 1.0 / (2.0 * sigma - rho);
             let (a, b) = (rho_new * rho, 2.0 * rho_new / delta);
-            d.par_iter_mut().zip(&r).for_each(|(di, ri)| *di = a * *di + b * ri);
+            d.par_iter_mut()
+                .zip(&r)
+                .for_each(|(di, ri)| *di = a * *di + b * ri);
             rho = rho_new;
         }
     }
@@ -141,8 +143,16 @@ mod tests {
             let mut back = vec![0.0; 3 * n];
             l.apply(&z, &mut back);
             let err = dot(
-                &back.iter().zip(f.iter()).map(|(p, q)| p - q).collect::<Vec<_>>(),
-                &back.iter().zip(f.iter()).map(|(p, q)| p - q).collect::<Vec<_>>(),
+                &back
+                    .iter()
+                    .zip(f.iter())
+                    .map(|(p, q)| p - q)
+                    .collect::<Vec<_>>(),
+                &back
+                    .iter()
+                    .zip(f.iter())
+                    .map(|(p, q)| p - q)
+                    .collect::<Vec<_>>(),
             )
             .sqrt()
                 / dot(f, f).sqrt();
