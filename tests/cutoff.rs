@@ -532,3 +532,47 @@ fn sweep_with_a_cutoff_equals_run_with_it() {
         row.fp_std_over_mean
     );
 }
+
+/// The Laplacian preconditioner changes the path, not the minimum: from a perturbed LP(20,0)
+/// (N = 4002) under V3 α = 7, preconditioned and plain L-BFGS both converge, to the same
+/// energy and STD/mean; at N = 20 282 (LP(26,26), rc = 6 r0) the preconditioned run takes
+/// several times fewer steps.
+#[test]
+fn preconditioned_lbfgs_reaches_the_same_minimum() {
+    use unisphere::optimize::Precondition;
+    let start = unisphere::experiments::perturb::perturb(&generate::lp(20, 0).unwrap(), 0.05, 3)
+        .unwrap();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, start.len()).unwrap();
+    let out = |p: Precondition| {
+        let mut b = Fast64::new(pot);
+        let o = Options {
+            precondition: p,
+            ..Options::default()
+        };
+        optimize(&start, &mut b, &o).unwrap()
+    };
+    let (a, b) = (out(Precondition::Always), out(Precondition::Never));
+    assert_eq!(a.reason, StopReason::Converged);
+    assert_eq!(b.reason, StopReason::Converged);
+    assert!((a.energy - b.energy).abs() <= 1e-12 * b.energy, "{} vs {}", a.energy, b.energy);
+    let (sa, sb) = (
+        first_peak_std_over_mean(&a.points),
+        first_peak_std_over_mean(&b.points),
+    );
+    assert!((sa - sb).abs() <= 1e-8 * sb, "{sa} vs {sb}");
+    let big = generate::lp(26, 26).unwrap();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, big.len()).unwrap();
+    let steps = |p: Precondition| {
+        let mut b = CutoffBackend::with_rc_units(pot, 6.0, big.len()).unwrap();
+        let o = Options {
+            precondition: p,
+            ..Options::default()
+        };
+        let r = optimize(&big, &mut b, &o).unwrap();
+        assert_eq!(r.reason, StopReason::Converged, "{p:?}");
+        r.steps
+    };
+    let (with, without) = (steps(Precondition::Auto), steps(Precondition::Never));
+    eprintln!("LP(26,26): {with} steps preconditioned, {without} plain");
+    assert!(3 * with < without, "{with} vs {without}");
+}

@@ -55,6 +55,11 @@ pub struct OptimizeOptions {
     /// run can stop above gtol.
     #[arg(long, global = true)]
     pub no_polish: bool,
+    /// L-BFGS's start matrix: the nearest-neighbour graph Laplacian (auto: from N = 20 000
+    /// on, where the plain method's steps grow with N: LP(58,58) in 55 steps instead of
+    /// over 1000) or the identity.
+    #[arg(long, value_enum, default_value = "auto", global = true)]
+    pub precondition: unisphere::optimize::Precondition,
     /// At the end, compute the lowest eigenvalues of the Hessian on the tangent space
     /// (Lanczos, rotations excluded) and say whether the result is a minimum or a saddle.
     /// O(N²) per Hessian-vector product, a few hundred products: minutes at N ≈ 4000.
@@ -301,6 +306,7 @@ fn optimize_and_report(
         polish: !o.no_polish,
         hessian: o.hessian || o.escape,
         escapes: if o.escape { MAX_ESCAPES } else { 0 },
+        precondition: o.precondition,
     };
     let mut observer = interrupt::Stop::with(Checkpoints {
         bar: Bar::new(!o.quiet, o.max_steps),

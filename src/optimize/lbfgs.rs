@@ -7,7 +7,7 @@
 //! 0.8·|φ'(0)| — so f32 backends keep converging on their (accurate) gradients. Steps are
 //! capped so no point moves more than half the typical spacing.
 
-use super::precondition::{self, Laplacian};
+use super::precondition::Laplacian;
 use super::{Evaluator, Options, PhaseEnd, StopReason};
 use crate::error::Result;
 use crate::potential::default_r0;
@@ -74,7 +74,10 @@ pub(super) fn minimize(
         (vec![0.0; dim], vec![0.0; dim], vec![0.0; n], vec![0.0; dim]);
     let mut history: VecDeque<(Vec<f64>, Vec<f64>, f64)> = VecDeque::new(); // (s, Δg, 1/(s·Δg))
                                                                             // H₀ = γ·M: M the Laplacian preconditioner at large N (built at the start), else I.
-    let pre = (n >= precondition::MIN_N).then(|| Laplacian::new(&x, spacing));
+    let pre = opts
+        .precondition
+        .applies(n)
+        .then(|| Laplacian::new(&x, spacing));
     let mut m_dg = vec![0.0; if pre.is_some() { dim } else { 0 }];
     let precondition = |v: &mut Vec<f64>, x: &[f64], scratch: &mut Vec<f64>| {
         if let Some(p) = &pre {

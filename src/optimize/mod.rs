@@ -63,6 +63,31 @@ pub struct Options {
     /// Where the end is a saddle, step along its most negative direction and optimize again,
     /// up to this many times (implies `hessian`).
     pub escapes: usize,
+    /// When L-BFGS starts from the nearest-neighbour Laplacian preconditioner
+    /// ([`precondition`]) instead of a multiple of the identity.
+    pub precondition: Precondition,
+}
+
+/// When L-BFGS is preconditioned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Precondition {
+    /// From N = [`precondition::MIN_N`] on, where the plain method's step count grows with N.
+    Auto,
+    Always,
+    Never,
+}
+
+impl Precondition {
+    /// Whether a run of `n` points is preconditioned.
+    pub fn applies(self, n: usize) -> bool {
+        match self {
+            Precondition::Auto => n >= precondition::MIN_N,
+            Precondition::Always => true,
+            Precondition::Never => false,
+        }
+    }
 }
 
 /// How many of the lowest Hessian eigenvalues a run reports.
@@ -79,6 +104,7 @@ impl Default for Options {
             polish: true,
             hessian: false,
             escapes: 0,
+            precondition: Precondition::Auto,
         }
     }
 }
