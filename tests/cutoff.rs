@@ -540,8 +540,8 @@ fn sweep_with_a_cutoff_equals_run_with_it() {
 #[test]
 fn preconditioned_lbfgs_reaches_the_same_minimum() {
     use unisphere::optimize::Precondition;
-    let start = unisphere::experiments::perturb::perturb(&generate::lp(20, 0).unwrap(), 0.05, 3)
-        .unwrap();
+    let start =
+        unisphere::experiments::perturb::perturb(&generate::lp(20, 0).unwrap(), 0.05, 3).unwrap();
     let pot = Potential::new(Kind::V3, Some(7.0), None, start.len()).unwrap();
     let out = |p: Precondition| {
         let mut b = Fast64::new(pot);
@@ -554,7 +554,12 @@ fn preconditioned_lbfgs_reaches_the_same_minimum() {
     let (a, b) = (out(Precondition::Always), out(Precondition::Never));
     assert_eq!(a.reason, StopReason::Converged);
     assert_eq!(b.reason, StopReason::Converged);
-    assert!((a.energy - b.energy).abs() <= 1e-12 * b.energy, "{} vs {}", a.energy, b.energy);
+    assert!(
+        (a.energy - b.energy).abs() <= 1e-12 * b.energy,
+        "{} vs {}",
+        a.energy,
+        b.energy
+    );
     let (sa, sb) = (
         first_peak_std_over_mean(&a.points),
         first_peak_std_over_mean(&b.points),

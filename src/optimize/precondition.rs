@@ -16,9 +16,15 @@ pub const MIN_N: usize = 20_000;
 /// Neighbours closer than this many spacings (r0) are joined: the first shell of a
 /// near-hexagonal set (at ~1 r0; the second is at √3 r0).
 const REACH: f64 = 1.4;
-/// Degree of the Chebyshev polynomial: it inverts L + cI to ~30 % over a condition number of
-/// ~DEGREE², so waves down to ~1/DEGREE of the longest-to-shortest range are preconditioned.
-const DEGREE: usize = 40;
+/// The Chebyshev polynomial's degree D inverts L + cI to ~30 % over a condition number of
+/// ~D², so waves down to ~1/D of the longest-to-shortest range are preconditioned; what is
+/// left grows as N/D² in condition number. D ∝ N^¼ balances steps against the cost of a
+/// step (measured, LP(58,58): D = 12, 16, 24, 40, 56 → 80, 69, 58, 55, 58 steps, 24 fastest).
+fn degree(n: usize) -> usize {
+    ((24.0 * (n as f64 / 1e5).powf(0.25)).round() as usize).clamp(12, 64)
+}
+/// Points per parallel task of a pass.
+const CHUNK: usize = 2048;
 
 /// p(L + cI), the Chebyshev approximation of (L + cI)⁻¹, applied per coordinate.
 pub struct Laplacian {
@@ -27,6 +33,7 @@ pub struct Laplacian {
     /// The spectrum of L + cI lies in [lo, hi].
     lo: f64,
     hi: f64,
+    degree: usize,
 }
 
 impl Laplacian {
@@ -59,16 +66,19 @@ impl Laplacian {
         }
         // Gershgorin: λ(L) ≤ 2·max degree. c makes the condition number the polynomial's.
         let top = 2.0 * max_degree.max(1) as f64;
-        let c = top / (DEGREE * DEGREE) as f64;
+        let deg = degree(n);
+        let c = top / (deg * deg) as f64;
         Laplacian {
             offsets,
             nbrs,
             lo: c,
             hi: top + c,
+            degree: deg,
         }
     }
 
-    /// out = (L + cI) z, z per coordinate (flat, 3N).
+    /// out = (L + cI) z, z per coordinate (flat, 3N): what `solve` inverts (tests).
+    #[cfg(test)]
     fn apply(&self, z: &[f64], out: &mut [f64]) {
         let c = self.lo;
         out.par_chunks_exact_mut(3).enumerate().for_each(|(i, o)| {
@@ -84,25 +94,49 @@ impl Laplacian {
         });
     }
 
-    /// z = p(L + cI)·g: DEGREE steps of the Chebyshev iteration for (L + cI) z = g from 0
-    /// (Saad, Iterative Methods, Alg. 12.1), a fixed polynomial in L + cI.
+    /// z = p(L + cI)·g: `degree` steps of the Chebyshev iteration for (L + cI) z = g from 0
+    /// (Saad, Iterative Methods, Alg. 12.1), a fixed polynomial in L + cI. Each step is one
+    /// pass over the points (the product and the three updates fused: the pass is memory
+    /// bound).
     pub fn solve(&self, g: &[f64], z: &mut [f64]) {
         let (theta, delta) = (0.5 * (self.hi + self.lo), 0.5 * (self.hi - self.lo));
         let sigma = theta / delta;
         let mut rho = 1.0 / sigma;
         let mut r = g.to_vec();
         let mut d: Vec<f64> = r.iter().map(|v| v / theta).collect();
-        let mut pd = vec![0.0; g.len()];
+        let mut next = vec![0.0; g.len()];
+        let c = self.lo;
         z.fill(0.0);
-        for _ in 0..DEGREE {
-            z.par_iter_mut().zip(&d).for_each(|(a, b)| *a += b);
-            self.apply(&d, &mut pd);
-            r.par_iter_mut().zip(&pd).for_each(|(a, b)| *a -= b);
+        for _ in 0..self.degree {
             let rho_new = 1.0 / (2.0 * sigma - rho);
             let (a, b) = (rho_new * rho, 2.0 * rho_new / delta);
-            d.par_iter_mut()
-                .zip(&r)
-                .for_each(|(di, ri)| *di = a * *di + b * ri);
+            let d_ref = &d;
+            r.par_chunks_mut(3 * CHUNK)
+                .zip(z.par_chunks_mut(3 * CHUNK))
+                .zip(next.par_chunks_mut(3 * CHUNK))
+                .enumerate()
+                .for_each(|(t, ((r, z), next))| {
+                    for (k, ((r, z), next)) in r
+                        .chunks_exact_mut(3)
+                        .zip(z.chunks_exact_mut(3))
+                        .zip(next.chunks_exact_mut(3))
+                        .enumerate()
+                    {
+                        let i = t * CHUNK + k;
+                        let js = &self.nbrs[self.offsets[i]..self.offsets[i + 1]];
+                        for c3 in 0..3 {
+                            let di = d_ref[3 * i + c3];
+                            let mut pd = c * di;
+                            for &j in js {
+                                pd += di - d_ref[3 * j as usize + c3];
+                            }
+                            z[c3] += di;
+                            r[c3] -= pd;
+                            next[c3] = a * di + b * r[c3];
+                        }
+                    }
+                });
+            std::mem::swap(&mut d, &mut next);
             rho = rho_new;
         }
     }
