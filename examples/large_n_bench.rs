@@ -55,7 +55,10 @@ fn main() {
         let mut g = vec![0.0; x.len()];
         let reps = if n > 500_000 { 3 } else { 5 };
         let mut row = |k: usize, name: &str, (wall, cpu): (f64, f64), pairs: f64, extra: &str| {
-            println!("{n},{name},{wall:.4e},{cpu:.4e},{:.3e},{extra}", pairs / wall);
+            println!(
+                "{n},{name},{wall:.4e},{cpu:.4e},{:.3e},{extra}",
+                pairs / wall
+            );
             series[k].1.push(n as f64);
             series[k].2.push(wall);
         };
@@ -67,7 +70,13 @@ fn main() {
         let t = timed(reps, || {
             cpu.energy_grad(&x, &mut g).unwrap();
         });
-        row(0, "cpu-f64-cutoff", t, 0.5 * k * n as f64, &format!("{k:.0},{build:.3}"));
+        row(
+            0,
+            "cpu-f64-cutoff",
+            t,
+            0.5 * k * n as f64,
+            &format!("{k:.0},{build:.3}"),
+        );
         let all = 0.5 * n as f64 * (n - 1) as f64;
         if n <= 110_000 {
             let mut b = Fast64::new(pot);

@@ -8,7 +8,7 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use unisphere::backend::cutoff::CutoffBackend;
-use unisphere::backend::gpu::cutoff::{self as gc, CellOrder, GpuCutoff};
+use unisphere::backend::gpu::cutoff::{self as gc, GpuCutoff};
 use unisphere::backend::gpu::{context::wgsl, GpuOptions};
 use unisphere::backend::neighbours::CellGrid;
 use unisphere::backend::{Backend, Precision};
@@ -99,10 +99,6 @@ fn compare_rows(set: &PointSet, pot: Potential, rc_r0: f64) -> RowErrors {
     // Each row's terms and pairs within rc in f64, over the same 27 cells.
     let (pair, cut) = (pot.pair(), Cutoff::new(rc));
     let grid = CellGrid::new(&x, rc);
-    assert!(
-        CellOrder::new(&x, rc).from_grid,
-        "CellGrid's cells and CellOrder's differ"
-    );
     let (mut pairs, mut edge) = (0usize, 0usize);
     let mut err = RowErrors {
         of_mean: 0.0,

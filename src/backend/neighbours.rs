@@ -101,6 +101,21 @@ impl CellGrid {
         ((c[0] * self.m + c[1]) * self.m + c[2]) as usize
     }
 
+    /// Cells per axis: cell (i, j, k) has id (i·m + j)·m + k.
+    pub fn cells_per_axis(&self) -> usize {
+        self.m as usize
+    }
+
+    /// Cell k holds positions starts()[k]..starts()[k + 1] (m³ + 1 entries).
+    pub fn starts(&self) -> &[u32] {
+        &self.start
+    }
+
+    /// The id of the cell that holds position p.
+    pub fn cell_at(&self, p: usize) -> u32 {
+        self.id(self.cell_of(&self.xs[p])) as u32
+    }
+
     /// Calls f(q, |x_p − x_q|²) for every position q ≠ p in the 27 cells around p's.
     #[inline]
     pub fn for_each_near(&self, p: usize, mut f: impl FnMut(usize, f64)) {

@@ -11,7 +11,7 @@
 //!
 //! Sorted every evaluation, not kept with a skin: the sort is O(N) host work, 0.5–0.7 % of
 //! an evaluation on lavapipe (V3 α = 7, rc = 8 r0, N = 1e4–1e6: 0.75 ms of 75 ms, 53 ms of
-//! 7.5 s; examples/gpu_cutoff_bench), while a skin would grow the cells, and with them the
+//! 7.5 s; examples/large_n_bench), while a skin would grow the cells, and with them the
 //! candidates every invocation loops over, by ((rc + skin)/rc)² (1.27× at the default skin).
 
 use super::context::{self, AdapterReport, Gpu, GpuOptions};
@@ -26,9 +26,6 @@ use bytemuck::{Pod, Zeroable};
 use rayon::prelude::*;
 use wgpu::util::DeviceExt;
 
-/// Cells per axis at most, as [`CellGrid`] (its memory bound): cells are then larger than
-/// rc, which stays correct.
-const MAX_CELLS: usize = 160;
 /// Candidates one dispatch takes per row: bounds the inner loop of cells.wgsl well below
 /// lavapipe's ~65 535 iterations per loop statement and invocation.
 pub const WINDOW: u32 = 16384;
@@ -95,49 +92,25 @@ pub struct CellOrder {
     pub start: Vec<u32>,
     /// The most candidates any row has: the positions in the 27 cells around its own.
     pub max_candidates: u32,
-    /// Whether [`CellGrid`]'s order was already sorted by these cells (it is while its
-    /// layout and this one agree; else the order was sorted again here).
-    pub from_grid: bool,
 }
 
 impl CellOrder {
-    /// Sorts the points `x` (flat, 3N, on or near the unit sphere) into cubic cells of side
-    /// ≥ `rc` over [−1, 1]³.
+    /// Sorts the points `x` (flat, 3N, on or near the unit sphere) into [`CellGrid`]'s cubic
+    /// cells of side ≥ `rc` over [−1, 1]³.
     pub fn new(x: &[f64], rc: f64) -> CellOrder {
-        let m = ((2.0 / rc).floor() as usize).clamp(1, MAX_CELLS);
-        let h = 2.0 / m as f64;
-        let coord = |c: f64| (((c + 1.0) / h).floor() as i64).clamp(0, m as i64 - 1) as u32;
-        let m32 = m as u32;
-        let ids: Vec<u32> = x
-            .par_chunks_exact(3)
-            .map(|p| (coord(p[0]) * m32 + coord(p[1])) * m32 + coord(p[2]))
+        let grid = CellGrid::new(x, rc);
+        let cell: Vec<u32> = (0..grid.order.len())
+            .into_par_iter()
+            .map(|p| grid.cell_at(p))
             .collect();
-        // CellGrid's counting sort, with the same cells (side ≥ rc, m = ⌊2/rc⌋ ≤ 160). Its
-        // cell starts are private, so they are counted again here from the ids, and the
-        // order is checked to be sorted by them: these cells, not CellGrid's, decide which
-        // positions a row reads, so a drift between the two costs a sort, never a pair.
-        let mut order = CellGrid::new(x, rc).order;
-        let from_grid = order
-            .par_windows(2)
-            .all(|w| ids[w[0] as usize] <= ids[w[1] as usize]);
-        if !from_grid {
-            order.par_sort_by_key(|&i| ids[i as usize]);
-        }
-        let cell: Vec<u32> = order.par_iter().map(|&i| ids[i as usize]).collect();
-        let mut start = vec![0u32; m * m * m + 1];
-        for &c in &cell {
-            start[c as usize + 1] += 1;
-        }
-        for k in 0..m * m * m {
-            start[k + 1] += start[k];
-        }
+        let (m32, start) = (grid.cells_per_axis() as u32, grid.starts().to_vec());
+        let order = grid.order;
         let mut o = CellOrder {
             m: m32,
             order,
             cell,
             start,
             max_candidates: 0,
-            from_grid,
         };
         let mut occupied = o.cell.clone();
         occupied.dedup();
