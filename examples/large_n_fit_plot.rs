@@ -37,8 +37,12 @@ fn main() {
     for (label, set) in [("a + c/√N on N ≤ 3002", &small), ("a + c/√N on all", &pts)] {
         let xs: Vec<f64> = set.iter().map(|q| x(q.0)).collect();
         let ys: Vec<f64> = set.iter().map(|q| q.1).collect();
-        let f = fit::fit(Model::InverseSqrt, &set.iter().map(|q| q.0).collect::<Vec<_>>(), &ys)
-            .expect("a fit");
+        let f = fit::fit(
+            Model::InverseSqrt,
+            &set.iter().map(|q| q.0).collect::<Vec<_>>(),
+            &ys,
+        )
+        .expect("a fit");
         let (a, c) = (f.params[0], f.params[1]);
         let top = xs.iter().copied().fold(0.0, f64::max);
         let line: Vec<f64> = (0..=50).map(|k| top * k as f64 / 50.0).collect();

@@ -479,48 +479,11 @@ impl Backend for GpuCutoff {
 /// (S, dS/dr) of `cut`'s switch at each r, evaluated by switch.wgsl on the device: the test
 /// that keeps the WGSL switch and [`Cutoff::switch`] in lockstep.
 pub fn probe_switch(cut: &Cutoff, rs: &[f32], opts: &GpuOptions) -> Result<Vec<(f32, f32)>> {
-    let gpu = Gpu::new(&context::pick_adapter(opts, false)?, opts.timeout)?;
-    let d = &gpu.device;
-    let params = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::bytes_of(&SwitchParams::of(cut)),
-        usage: wgpu::BufferUsages::UNIFORM,
-    });
-    let input = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: None,
-        contents: bytemuck::cast_slice(rs),
-        usage: wgpu::BufferUsages::STORAGE,
-    });
-    let out = d.create_buffer(&wgpu::BufferDescriptor {
-        label: None,
-        size: 8 * rs.len() as u64,
-        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let module = gpu.module("switch_probe");
-    let pipe = gpu.pipeline(&module, "switch_probe", &[]);
-    let entries: Vec<wgpu::BindGroupEntry> = [&params, &input, &out]
-        .iter()
-        .enumerate()
-        .map(|(k, buf)| wgpu::BindGroupEntry {
-            binding: k as u32,
-            resource: buf.as_entire_binding(),
-        })
-        .collect();
-    let bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: None,
-        layout: &pipe.get_bind_group_layout(0),
-        entries: &entries,
-    });
-    let mut enc = d.create_command_encoder(&Default::default());
-    {
-        let mut pass = enc.begin_compute_pass(&Default::default());
-        pass.set_pipeline(&pipe);
-        pass.set_bind_group(0, &bg, &[]);
-        pass.dispatch_workgroups((rs.len() as u32).div_ceil(64), 1, 1);
-    }
-    gpu.queue.submit([enc.finish()]);
-    let bytes = gpu.read(&out, 8 * rs.len() as u64)?;
-    let v: &[[f32; 2]] = bytemuck::cast_slice(&bytes);
+    let v = super::probe(
+        opts,
+        "switch_probe",
+        bytemuck::bytes_of(&SwitchParams::of(cut)),
+        rs,
+    )?;
     Ok(v.iter().map(|s| (s[0], s[1])).collect())
 }

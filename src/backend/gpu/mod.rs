@@ -528,12 +528,34 @@ impl GdEngine for DeviceGd {
 /// (V, dV/dr) of `pot` at each r, evaluated by potential.wgsl on the device: the test that
 /// keeps the WGSL and Rust potentials in lockstep.
 pub fn probe_potential(pot: &Potential, rs: &[f32], opts: &GpuOptions) -> Result<Vec<(f64, f64)>> {
-    let gpu = Gpu::new(&context::pick_adapter(opts, false)?, opts.timeout)?;
     let s = pot.scaled();
+    let ws = probe(opts, "probe", bytemuck::bytes_of(&s.f32_params()), rs)?;
+    Ok(rs
+        .iter()
+        .zip(ws)
+        .map(|(&r, w)| {
+            (
+                s.scale * w[0] as f64,
+                s.grad_factor() * w[1] as f64 * r as f64,
+            )
+        })
+        .collect())
+}
+
+/// Runs the probe shader `name` (entry point of the same name; bindings: 0 the uniform
+/// `params`, 1 the inputs, 2 two f32 out per input) over `rs`: how a WGSL function is held
+/// equal to its Rust twin.
+pub(crate) fn probe(
+    opts: &GpuOptions,
+    name: &str,
+    params: &[u8],
+    rs: &[f32],
+) -> Result<Vec<[f32; 2]>> {
+    let gpu = Gpu::new(&context::pick_adapter(opts, false)?, opts.timeout)?;
     let d = &gpu.device;
     let params = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: None,
-        contents: bytemuck::bytes_of(&s.f32_params()),
+        contents: params,
         usage: wgpu::BufferUsages::UNIFORM,
     });
     let input = d.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -547,25 +569,20 @@ pub fn probe_potential(pot: &Potential, rs: &[f32], opts: &GpuOptions) -> Result
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
         mapped_at_creation: false,
     });
-    let module = gpu.module("probe");
-    let pipe = gpu.pipeline(&module, "probe", &[]);
+    let module = gpu.module(name);
+    let pipe = gpu.pipeline(&module, name, &[]);
+    let entries: Vec<wgpu::BindGroupEntry> = [&params, &input, &out]
+        .iter()
+        .enumerate()
+        .map(|(k, buf)| wgpu::BindGroupEntry {
+            binding: k as u32,
+            resource: buf.as_entire_binding(),
+        })
+        .collect();
     let bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
         label: None,
         layout: &pipe.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: params.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: input.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: out.as_entire_binding(),
-            },
-        ],
+        entries: &entries,
     });
     let mut enc = d.create_command_encoder(&Default::default());
     {
@@ -576,15 +593,5 @@ pub fn probe_potential(pot: &Potential, rs: &[f32], opts: &GpuOptions) -> Result
     }
     gpu.queue.submit([enc.finish()]);
     let bytes = gpu.read(&out, 8 * rs.len() as u64)?;
-    let ws: &[[f32; 2]] = bytemuck::cast_slice(&bytes);
-    Ok(rs
-        .iter()
-        .zip(ws)
-        .map(|(&r, w)| {
-            (
-                s.scale * w[0] as f64,
-                s.grad_factor() * w[1] as f64 * r as f64,
-            )
-        })
-        .collect())
+    Ok(bytemuck::cast_slice(&bytes).to_vec())
 }
