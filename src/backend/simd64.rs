@@ -735,6 +735,28 @@ unsafe fn tile<L: Lanes64, const EXP: bool, const A: u32>(
     }
 }
 
+/// `$go!(A)` with A the literal of `$a` when 1 ≤ `$a` ≤ MAX_INT_ALPHA, else `$go!(0)`: one
+/// monomorphized kernel per integer exponent.
+macro_rules! by_int_alpha {
+    ($a:expr, $go:ident) => {
+        match $a {
+            1 => $go!(1),
+            2 => $go!(2),
+            3 => $go!(3),
+            4 => $go!(4),
+            5 => $go!(5),
+            6 => $go!(6),
+            7 => $go!(7),
+            8 => $go!(8),
+            9 => $go!(9),
+            10 => $go!(10),
+            11 => $go!(11),
+            12 => $go!(12),
+            _ => $go!(0),
+        }
+    };
+}
+
 macro_rules! entry {
     ($name:ident, $lanes:ty, $($feature:literal)?) => {
         $(#[target_feature(enable = $feature)])?
@@ -756,11 +778,7 @@ macro_rules! entry {
                     }
                 };
             }
-            match int_alpha {
-                1 => go!(1), 2 => go!(2), 3 => go!(3), 4 => go!(4), 5 => go!(5), 6 => go!(6),
-                7 => go!(7), 8 => go!(8), 9 => go!(9), 10 => go!(10), 11 => go!(11), 12 => go!(12),
-                _ => go!(0),
-            }
+            by_int_alpha!(int_alpha, go)
         }
     };
 }
@@ -967,11 +985,7 @@ macro_rules! cluster_entry {
                     }
                 };
             }
-            match int_alpha {
-                1 => go!(1), 2 => go!(2), 3 => go!(3), 4 => go!(4), 5 => go!(5), 6 => go!(6),
-                7 => go!(7), 8 => go!(8), 9 => go!(9), 10 => go!(10), 11 => go!(11), 12 => go!(12),
-                _ => go!(0),
-            }
+            by_int_alpha!(int_alpha, go)
         }
     };
 }
