@@ -55,9 +55,9 @@ pub struct OptimizeOptions {
     /// run can stop above gtol.
     #[arg(long, global = true)]
     pub no_polish: bool,
-    /// L-BFGS's start matrix: the nearest-neighbour graph Laplacian (auto: from N = 20 000
-    /// on, where the plain method's steps grow with N: LP(58,58) in 55 steps instead of
-    /// over 1000) or the identity.
+    /// L-BFGS's start matrix: the nearest-neighbour graph Laplacian (auto: from N = 5 000
+    /// on, where the plain method's steps grow with N: LP(58,58) in 58 steps instead of
+    /// stalling after 1100) or the identity.
     #[arg(long, value_enum, default_value = "auto", global = true)]
     pub precondition: unisphere::optimize::Precondition,
     /// At the end, compute the lowest eigenvalues of the Hessian on the tangent space

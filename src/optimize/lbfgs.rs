@@ -5,7 +5,10 @@
 //! the approximate Wolfe conditions of Hager & Zhang (2005): the energy rises by no more
 //! than that rounding level and the directional derivative has dropped to at most
 //! 0.8·|φ'(0)| — so f32 backends keep converging on their (accurate) gradients. Steps are
-//! capped so no point moves more than half the typical spacing.
+//! capped so no point moves more than half the typical spacing. From N = 5 000 on (see
+//! [`super::precondition`]) the start matrix is γ·p(L + cI), the nearest-neighbour graph
+//! Laplacian's Chebyshev inverse, instead of γ·I: long waves, soft at large N, then take no
+//! more steps than short ones.
 
 use super::precondition::Laplacian;
 use super::{Evaluator, Options, PhaseEnd, StopReason};

@@ -10,9 +10,10 @@
 use crate::backend::neighbours::CellGrid;
 use rayon::prelude::*;
 
-/// From this N on L-BFGS is preconditioned (below it the plain method converges in a few
-/// hundred steps and its results stay as they were).
-pub const MIN_N: usize = 20_000;
+/// From this N on L-BFGS is preconditioned. Measured (LP(m,m), V3 α = 7, steps with/without):
+/// N = 1472: 25/37, 3002: 34/63, 5882: 36/87, 12 002: 40/155, 100 922: 58/stalled past 1100.
+/// Below it (the paper's sizes) the time hardly differs and results stay as they were.
+pub const MIN_N: usize = 5_000;
 /// Neighbours closer than this many spacings (r0) are joined: the first shell of a
 /// near-hexagonal set (at ~1 r0; the second is at √3 r0).
 const REACH: f64 = 1.4;
