@@ -4,6 +4,9 @@
 //! for correctness only). CSV on stdout, a log-log figure to FIGURE (.png or .svg):
 //!
 //! `cargo run --release --example large_n_bench -- RC_R0 FIGURE M1 M2 …`
+//!
+//! pairs_per_s: for cpu-f64-cutoff the continuum pairs within rc + skin, for gpu-cutoff the
+//! pairs within rc it counted (~(rc/(rc + skin))² fewer), for all pairs N(N−1)/2.
 use std::time::Instant;
 use unisphere::backend::cutoff::CutoffBackend;
 use unisphere::backend::gpu::{GpuCutoff, GpuOptions};

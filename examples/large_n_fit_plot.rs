@@ -21,8 +21,8 @@ fn main() {
         "STD/mean of the first peak",
     );
     let x = |n: f64| 1.0 / n.sqrt();
-    let (small, large): (Vec<(f64, f64)>, Vec<(f64, f64)>) =
-        pts.iter().partition(|p| p.0 <= 3002.0);
+    type Points = Vec<(f64, f64)>;
+    let (small, large): (Points, Points) = pts.iter().partition(|p| p.0 <= 3002.0);
     for (label, set, mark) in [
         ("N ≤ 3002 (the paper's range)", &small, Mark::Points),
         ("N > 3002 (cutoff, preconditioned)", &large, Mark::Points),

@@ -186,7 +186,10 @@ pub enum HessianError {
 /// Invalid cutoff settings.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum CutoffError {
-    #[error("the cutoff must be a finite number > 0 (in units of r0), got {0}")]
+    #[error(
+        "the cutoff must be a finite number > 0 in units of r0, its chord at most 64 (the \
+         sphere's diameter is 2: --cutoff none sums every pair), got {0}"
+    )]
     Rc(f64),
     #[error("the neighbour-list skin must be a finite number ≥ 0, got {0}")]
     Skin(f64),

@@ -186,10 +186,18 @@ fn cluster_kernel_equals_brute_force_on_every_isa() {
             awkward.push(p);
         }
     }
+    // A cap of one cube face (all its clusters there, the other faces' runs empty).
+    let cap: Vec<DVec3> = generate::random(4000, 23)
+        .unwrap()
+        .points
+        .into_iter()
+        .filter(|p| p.z > 0.9)
+        .collect();
     let sets = [
         awkward,
         generate::random(997, 22).unwrap().points,
         generate::lp(7, 3).unwrap().points,
+        cap,
     ];
     for pts in &sets {
         let n = pts.len();
@@ -206,21 +214,45 @@ fn cluster_kernel_equals_brute_force_on_every_isa() {
             let gmax = g_bf.iter().map(|v| v.length()).fold(0.0, f64::max);
             let mut l = ClusterList::new(rc, 0.3 * pot.r0);
             l.build(&x);
+            let mut l0 = ClusterList::new(rc, 0.0);
+            l0.build(&x);
             for isa in [Isa64::Avx512, Isa64::Avx2, Isa64::Portable] {
                 if !isa.available() {
                     eprintln!("{}: not on this CPU, skipped", isa.name());
                     continue;
                 }
-                let mut g = vec![0.0; x.len()];
-                let e = simd64::cutoff_energy_grad(&pot, isa, Cutoff::new(rc), &l, &x, &mut g);
-                let what = format!("{kind:?} α {alpha}, N {n}, {}", isa.name());
-                assert!(
-                    (e - e_bf).abs() <= 1e-13 * e_bf.abs(),
-                    "{what}: {e} vs {e_bf}"
-                );
-                for i in 0..n {
-                    let d = (DVec3::from_slice(&g[3 * i..3 * i + 3]) - g_bf[i]).length();
-                    assert!(d <= 1e-12 * gmax, "{what}: row {i}: {d} of {gmax}");
+                for (list, skin) in [(&l, "skin 0.3 r0"), (&l0, "no skin")] {
+                    let mut g = vec![0.0; x.len()];
+                    let cut = Cutoff::new(rc);
+                    let parts = simd64::cutoff_cluster_energies(&pot, isa, cut, list, &x, &mut g);
+                    let e = parts.iter().copied().sum::<NeumaierSum>().value();
+                    let what = format!("{kind:?} α {alpha}, N {n}, {}, {skin}", isa.name());
+                    assert!(
+                        (e - e_bf).abs() <= 1e-13 * e_bf.abs(),
+                        "{what}: {e} vs {e_bf}"
+                    );
+                    for i in 0..n {
+                        let d = (DVec3::from_slice(&g[3 * i..3 * i + 3]) - g_bf[i]).length();
+                        assert!(d <= 1e-12 * gmax, "{what}: row {i}: {d} of {gmax}");
+                    }
+                    // Cluster I holds the pairs of its points with clusters J ≥ I.
+                    let rank = ranks(list);
+                    let pair = pot.pair();
+                    let mut want = vec![NeumaierSum::default(); parts.len()];
+                    for i in 0..n {
+                        for j in i + 1..n {
+                            let r = pts[i].distance(pts[j]);
+                            if r < rc {
+                                let c = (rank[i] / CLUSTER).min(rank[j] / CLUSTER);
+                                want[c].add(cut.value_slope(&pair, r).0);
+                            }
+                        }
+                    }
+                    for (c, (got, w)) in parts.iter().zip(&want).enumerate() {
+                        let w = w.value();
+                        let tol = 1e-12 * e_bf.abs();
+                        assert!((got - w).abs() <= tol, "{what}: cluster {c}: {got} vs {w}");
+                    }
                 }
             }
         }
@@ -412,7 +444,8 @@ fn cli_cutoff_reports_rc_neighbours_and_bounds() {
     let c = &v["cutoff"];
     assert_eq!(c["rc_r0"].as_f64().unwrap(), 6.0);
     assert_eq!(c["auto"].as_bool(), Some(false));
-    // (rc + skin)² / 4 · N r0² = 49 · 4η ≈ 178 neighbours in the continuum.
+    // The summary reports the continuum count (rc + skin)²/4 · N r0² = 49 · 4η ≈ 178 (the
+    // lists' completeness is tested above, against brute force).
     let k = c["neighbours"].as_f64().unwrap();
     assert!((150.0..200.0).contains(&k), "{k}");
     let b = c["end"]["rel_tangential"].as_f64().unwrap();
@@ -580,4 +613,43 @@ fn preconditioned_lbfgs_reaches_the_same_minimum() {
     let (with, without) = (steps(Precondition::Auto), steps(Precondition::Never));
     eprintln!("LP(26,26): {with} steps preconditioned, {without} plain");
     assert!(3 * with < without, "{with} vs {without}");
+}
+
+/// The smallest sets and cutoffs beyond the sphere's diameter: N = 2, 3 and 7 (one partly
+/// padded cluster), rc from 0.5 to 10 chords (every pair, padding far beyond), ≡ brute force;
+/// coincident points give a non-finite energy as in every other kernel, not a silent 0.
+#[test]
+fn cluster_kernel_on_tiny_sets_and_huge_cutoffs() {
+    for n in [2, 3, 7] {
+        let pts = generate::random(n, 30 + n as u64).unwrap().points;
+        let x = flat(&pts);
+        let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();
+        for rc in [0.5, 1.9, 4.0, 10.0] {
+            let (e_bf, g_bf) = brute_truncated(&pot, rc, &pts);
+            let mut l = ClusterList::new(rc, 0.0);
+            l.build(&x);
+            let mut g = vec![0.0; x.len()];
+            let (cut, isa) = (Cutoff::new(rc), Isa64::detect());
+            let e = simd64::cutoff_energy_grad(&pot, isa, cut, &l, &x, &mut g);
+            let what = format!("N {n}, rc {rc}");
+            assert!(
+                (e - e_bf).abs() <= 1e-13 * e_bf.abs(),
+                "{what}: {e} vs {e_bf}"
+            );
+            let gmax = g_bf.iter().map(|v| v.length()).fold(0.0, f64::max);
+            for i in 0..n {
+                let d = (DVec3::from_slice(&g[3 * i..3 * i + 3]) - g_bf[i]).length();
+                assert!(d <= 1e-12 * gmax, "{what}, row {i}: {d}");
+            }
+        }
+    }
+    let mut pts = generate::random(50, 40).unwrap().points;
+    pts[7] = pts[3];
+    let x = flat(&pts);
+    let pot = Potential::new(Kind::V3, Some(7.0), None, pts.len()).unwrap();
+    let mut b = CutoffBackend::with_rc_units(pot, 6.0, pts.len()).unwrap();
+    let mut g = vec![0.0; x.len()];
+    // Not finite, so the optimizer's check (`checked_eval`) stops with its error.
+    let e = b.energy_grad(&x, &mut g).unwrap();
+    assert!(!e.is_finite(), "a coincident pair gave {e}");
 }

@@ -196,7 +196,7 @@ fn gpu_cutoff_equals_cpu_cutoff_at_n_1e5() {
 
 /// Rows with more candidates than one window (16 384) are split across dispatches, not cut
 /// short by lavapipe's loop cap: N = 20 000 with rc = 0.9 (2 cells per axis, every point a
-/// candidate of every row), against the f64 cutoff without lists.
+/// candidate of every row), against the f64 cutoff's one-off evaluation.
 #[test]
 fn rows_longer_than_a_window_are_split_not_truncated() {
     let set = generate::random(20_000, 7).unwrap();

@@ -3,7 +3,7 @@
 //! J ≥ I that held a point within rc + skin of one of I's at the last build. The SIMD
 //! kernel ([`super::simd64::cutoff_energy_grad`]) then evaluates I × J blocks with
 //! contiguous vector loads instead of one gather per pair, and the lists hold one entry per
-//! cluster pair (1/64 of a pair list's entries: ~25 MB at N = 10⁶, rc = 15 r0).
+//! cluster pair (1/64 of a pair list's entries at best; `bytes` says what they hold).
 //!
 //! The price is the pairs of a block that lie beyond rc (masked in the kernel):
 //! [`ClusterList::efficiency`] measures them. A list stays valid while no point has moved
@@ -14,8 +14,6 @@ use rayon::prelude::*;
 
 /// Points per cluster: one AVX-512 vector of f64.
 pub const CLUSTER: usize = 8;
-/// Clusters built per parallel task.
-const CLUSTERS_PER_TASK: usize = 1024;
 /// Hilbert grid per cube face: 2^14 cells per axis (far below r0 up to N ≈ 10⁸), so that
 /// face, curve distance and point index fit one u64 sort key.
 const HILBERT_BITS: u32 = 14;
@@ -152,8 +150,11 @@ impl ClusterList {
                 b
             })
             .collect();
-        // Boxes within reach have centres within reach + the largest diagonal.
-        let diag = boxes
+        // Boxes within reach have centres within reach + the larger diagonal. The grid is
+        // sized by a typical diagonal (a few sparse clusters, e.g. of a face with only a
+        // handful of points, would make every cell hold everything); clusters with a larger
+        // box are paired with all others by brute force.
+        let diags: Vec<f64> = boxes
             .iter()
             .map(|b| {
                 (0..3)
@@ -161,41 +162,53 @@ impl ClusterList {
                     .sum::<f64>()
                     .sqrt()
             })
-            .fold(0.0, f64::max);
+            .collect();
+        let mut sorted = diags.clone();
+        sorted.sort_by(f64::total_cmp);
+        let cap = sorted[(sorted.len() - 1) * 99 / 100];
         let reach = self.rc + self.skin;
         let centres: Vec<f64> = boxes
             .iter()
             .flat_map(|b| (0..3).map(move |k| 0.5 * (b[0][k] + b[1][k])))
             .collect();
-        let grid = CellGrid::new(&centres, reach + diag);
-        let (r2, c2) = (reach * reach, (reach + diag) * (reach + diag));
-        let parts: Vec<(Vec<u32>, Vec<u32>)> = (0..nc.div_ceil(CLUSTERS_PER_TASK))
+        let grid = CellGrid::new(&centres, reach + cap);
+        let (r2, c2) = (reach * reach, (reach + cap) * (reach + cap));
+        let near = |c: usize, j: usize| box_distance2(&boxes[c], &boxes[j]) < r2;
+        let big: Vec<usize> = (0..nc).filter(|&c| diags[c] > cap).collect();
+        let mut rows: Vec<Vec<u32>> = (0..nc)
             .into_par_iter()
-            .map(|t| {
-                let (mut counts, mut out) = (Vec::new(), Vec::new());
-                for c in t * CLUSTERS_PER_TASK..((t + 1) * CLUSTERS_PER_TASK).min(nc) {
-                    let before = out.len();
-                    out.push(c as u32);
-                    grid.for_each_near(grid.rank[c] as usize, |q, d2| {
-                        let j = grid.order[q] as usize;
-                        if j > c && d2 < c2 && box_distance2(&boxes[c], &boxes[j]) < r2 {
-                            out.push(j as u32);
-                        }
-                    });
-                    out[before..].sort_unstable();
-                    counts.push((out.len() - before) as u32);
-                }
-                (counts, out)
+            .map(|c| {
+                let mut out = vec![c as u32];
+                grid.for_each_near(grid.rank[c] as usize, |q, d2| {
+                    let j = grid.order[q] as usize;
+                    if j > c && d2 < c2 && near(c, j) {
+                        out.push(j as u32);
+                    }
+                });
+                out
             })
             .collect();
+        let extra: Vec<(usize, u32)> = big
+            .par_iter()
+            .flat_map_iter(|&b| {
+                (0..nc)
+                    .filter(move |&j| j != b && near(b, j))
+                    .map(move |j| (b.min(j), b.max(j) as u32))
+            })
+            .collect();
+        for (c, j) in extra {
+            rows[c].push(j);
+        }
+        rows.par_iter_mut().for_each(|r| {
+            r.sort_unstable();
+            r.dedup();
+        });
         self.offsets.clear();
         self.offsets.push(0);
         self.js.clear();
-        for (counts, out) in parts {
-            for c in counts {
-                self.offsets.push(self.offsets.last().unwrap() + c as usize);
-            }
-            self.js.extend_from_slice(&out);
+        for r in rows {
+            self.js.extend_from_slice(&r);
+            self.offsets.push(self.js.len());
         }
         self.built_at.clear();
         self.built_at.extend_from_slice(x);
@@ -286,23 +299,20 @@ mod tests {
 
     #[test]
     fn hilbert_steps_to_adjacent_cells() {
-        // Every cell once, and consecutive distances one cell apart: checked on the full
-        // grid's first 2^16 steps (a 256 × 256 corner is the curve's first quarter's…).
-        let n = 1u32 << HILBERT_BITS;
-        let mut at = std::collections::HashMap::new();
+        // The curve's first quarter of quarters… down to a 256 × 256 corner: every distance
+        // 0..65 536 once, each step to an adjacent cell.
+        let mut at = vec![None; 1 << 16];
         for x in 0..256u32 {
             for y in 0..256u32 {
-                at.insert(hilbert(x, y), (x, y));
+                let d = hilbert(x, y) as usize;
+                assert!(d < at.len() && at[d].is_none(), "({x}, {y}) → {d}");
+                at[d] = Some((x, y));
             }
         }
-        let _ = n;
-        let mut ds: Vec<u64> = at.keys().copied().collect();
-        ds.sort_unstable();
-        assert_eq!(ds.len(), 65536, "distinct distances");
-        for w in ds.windows(2).take_while(|w| w[1] == w[0] + 1) {
-            let (a, b) = (at[&w[0]], at[&w[1]]);
-            let step = a.0.abs_diff(b.0) + a.1.abs_diff(b.1);
-            assert_eq!(step, 1, "{a:?} → {b:?}");
+        let at: Vec<(u32, u32)> = at.into_iter().map(Option::unwrap).collect();
+        for w in at.windows(2) {
+            let step = w[0].0.abs_diff(w[1].0) + w[0].1.abs_diff(w[1].1);
+            assert_eq!(step, 1, "{:?} → {:?}", w[0], w[1]);
         }
     }
 }

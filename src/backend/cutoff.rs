@@ -19,6 +19,9 @@ use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
 
+/// The largest cutoff chord (the sphere's diameter is 2: anything past it already holds
+/// every pair; the SIMD kernel's padding points sit farther than this).
+pub const MAX_RC: f64 = 64.0;
 /// Default skin, in units of r0: a list survives until some point moved r0/2 (L-BFGS caps a
 /// step at half the spacing, and near a minimum steps are far smaller).
 pub const DEFAULT_SKIN: f64 = 1.0;
@@ -37,7 +40,7 @@ pub struct CutoffBackend {
 impl CutoffBackend {
     /// Pairs closer than `rc` (a chord, > 0) with Verlet lists of skin `skin` (a chord, ≥ 0).
     pub fn new(pot: Potential, rc: f64, skin: f64) -> Result<CutoffBackend> {
-        if !(rc.is_finite() && rc > 0.0) {
+        if !(rc.is_finite() && rc > 0.0 && rc <= MAX_RC) {
             return Err(CutoffError::Rc(rc / pot.r0).into());
         }
         if !(skin.is_finite() && skin >= 0.0) {
@@ -180,7 +183,8 @@ pub struct Bound {
     pub rel_energy: f64,
 }
 
-/// The bound for cutoff chord `rc` at `x`: two evaluations without lists (rc and the check).
+/// The bound for cutoff chord `rc` at `x`: two one-off evaluations (rc and the check), each
+/// on lists built for it without a skin.
 pub fn bound(pot: &Potential, rc: f64, x: &[f64]) -> Bound {
     let r0 = pot.r0;
     let at = |rc: f64| {
@@ -219,7 +223,9 @@ fn bound_between(x: &[f64], a: &Eval, b: &Eval, rc_r0: f64) -> Bound {
     let mean = crate::sphere::mean_norm(&a.g).max(f64::MIN_POSITIVE);
     let max_g = crate::sphere::max_norm(&a.g);
     // Cluster by cluster, without the cancellation between clusters: the energy errors
-    // change sign as rc grows, so the total's difference alone can understate them.
+    // change sign as rc grows, so the total's difference alone can understate them. (Within
+    // a cluster's 8 points they may still cancel: for independent rows this is ~√8 below
+    // the per-point sum; tests/cutoff.rs holds the bound against the true error.)
     let parts_diff: f64 = a
         .parts
         .par_iter()
@@ -254,8 +260,8 @@ pub enum Choice {
 
 /// The smallest rc on the grid 4·1.25^k r0 whose bound at `x` (the start) is ≤ `tol` on the
 /// relative tangential gradient; all pairs for long-range potentials or where no rc short
-/// of the sphere's diameter meets `tol`. Costs a few cutoff evaluations (no lists, O(N)
-/// memory).
+/// of the sphere's diameter meets `tol`. Costs a few one-off cutoff evaluations (memory
+/// O(N·k) for the largest rc tried).
 pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
     if !(tol.is_finite() && tol > 0.0) {
         return Err(CutoffError::Tol(tol).into());
@@ -342,7 +348,10 @@ pub fn resolve(mode: Mode, pot: &Potential, x: &[f64], tol: f64) -> Result<Resol
     let r0 = pot.r0;
     match mode {
         Mode::None => Ok(Resolved::AllPairs { reason: None }),
-        Mode::Rc(rc) if !(rc.is_finite() && rc > 0.0) => Err(CutoffError::Rc(rc).into()),
+        // The bound also evaluates CHECK_RATIO·rc.
+        Mode::Rc(rc) if !(rc.is_finite() && rc > 0.0 && CHECK_RATIO * rc * r0 <= MAX_RC) => {
+            Err(CutoffError::Rc(rc).into())
+        }
         Mode::Rc(rc) => Ok(Resolved::Cutoff {
             rc_r0: rc,
             start: bound(pot, rc * r0, x),

@@ -29,8 +29,9 @@ use rayon::prelude::*;
 /// stay in L1. 256 beats 512 by ~30 % at N = 2562–16384 on 2 cores (more tiles balance the
 /// threads; `unisphere bench`), 128 is slower.
 const BLOCK: usize = 256;
-/// Coordinate of the padding points, plus their position (r² ≫ 4 to every point and to each
-/// other).
+/// Padding point p sits at PAD·(1 + p) on every axis: ≥ 10³ from every point and ≥ √3·10³
+/// from every other padding point, beyond any cutoff a backend accepts
+/// ([`MAX_RC`](crate::backend::cutoff::MAX_RC)), so the switch gives them exactly 0.
 const PAD: f64 = 1e3;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -547,7 +548,7 @@ impl Soa {
         // Padding points far away and apart (a cluster kernel pairs padding with padding).
         let coord = |c: usize, p: usize| match index(p) {
             i if i < n => x[3 * i + c],
-            _ => PAD + p as f64,
+            _ => PAD * (1.0 + p as f64),
         };
         Soa {
             n,
@@ -889,7 +890,7 @@ unsafe fn cut_pairs<L: Lanes64, const EXP: bool, const A: u32, const DIAG: bool>
         L::splat(140.0 * sw.inv_w),
     );
     // From rc on t = 1 and S = S' = 0 exactly, so far pairs and the (far) padding add 0
-    // without a mask wherever w is finite, that is off the diagonal block.
+    // without a mask.
     let mut wc = L::mul(w, sv);
     let mut sc = L::fma(
         L::mul(w, y),
@@ -897,11 +898,12 @@ unsafe fn cut_pairs<L: Lanes64, const EXP: bool, const A: u32, const DIAG: bool>
         L::mul(L::mul(s, L::splat(sw.s_factor)), sv),
     );
     if DIAG {
-        // Lanes j > i only; r² > 0 drops the padding against itself.
+        // Lanes j > i only (j = i is r = 0). Coincident points elsewhere give ∞, as in
+        // every other kernel, and the optimizer's check reports them.
         let idx = L::load(IOTA.as_ptr());
         let lo = L::splat(lane_gt);
-        wc = L::keep_gt(idx, lo, L::keep_gt(r2, zero, wc));
-        sc = L::keep_gt(idx, lo, L::keep_gt(r2, zero, sc));
+        wc = L::keep_gt(idx, lo, wc);
+        sc = L::keep_gt(idx, lo, sc);
     }
     *acc_e = L::add(*acc_e, wc);
     for c in 0..3 {

@@ -416,6 +416,10 @@ fn minimize(
 
 /// The cutoff chord of a case from its start, or None for all pairs.
 fn rc_of(pot: &Potential, start: &PointSet, settings: &Settings) -> Result<Option<f64>> {
+    if let cutoff::Mode::Rc(rc_r0) = settings.cutoff {
+        // Given: no bound to evaluate (a row does not report one); the backend checks it.
+        return Ok(Some(rc_r0 * pot.r0));
+    }
     let tol = settings.cutoff_tol.unwrap_or(settings.options.gtol / 10.0);
     Ok(
         match cutoff::resolve(settings.cutoff, pot, &start.to_flat(), tol)? {

@@ -82,8 +82,11 @@ pub(super) fn minimize(
         .applies(n)
         .then(|| Laplacian::new(&x, spacing));
     let mut m_dg = vec![0.0; if pre.is_some() { dim } else { 0 }];
+    // v ← T·M·T·v with T the tangent projector at x: symmetric and positive semidefinite in
+    // R^{3N} (M alone is, but the vectors of the recursion are not tangent).
     let precondition = |v: &mut Vec<f64>, x: &[f64], scratch: &mut Vec<f64>| {
         if let Some(p) = &pre {
+            project_tangent(x, v);
             scratch.resize(v.len(), 0.0);
             p.solve(v, scratch);
             std::mem::swap(v, scratch);
@@ -133,7 +136,7 @@ pub(super) fn minimize(
         }
         d.iter_mut().for_each(|v| *v = -*v);
         let mut slope = dot(&g, &d);
-        if slope >= 0.0 {
+        if slope >= 0.0 || slope.is_nan() {
             // Not a descent direction (noise or a bad curvature pair): restart from −∇f.
             history.clear();
             d.copy_from_slice(&g);
@@ -173,21 +176,23 @@ pub(super) fn minimize(
             history.clear();
             continue;
         };
-        // Curvature pair; skipped when s·Δg ≤ 0 (keeps H positive definite).
+        // Curvature pair; skipped when s·Δg ≤ 0 (keeps H positive definite) or Δg·H₀Δg = 0
+        // (Δg normal to the sphere: γ would be infinite).
         let s: Vec<f64> = y_new.iter().zip(&y).map(|(a, b)| a - b).collect();
         let dg: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
         let sy = dot(&s, &dg);
-        if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&dg, &dg).sqrt() {
+        let ymy = if pre.is_some() {
+            m_dg.copy_from_slice(&dg);
+            precondition(&mut m_dg, &x_new, &mut scratch);
+            dot(&dg, &m_dg)
+        } else {
+            dot(&dg, &dg)
+        };
+        if sy > 1e-12 * dot(&s, &s).sqrt() * dot(&dg, &dg).sqrt() && ymy > 0.0 {
             if history.len() == HISTORY {
                 history.pop_front();
             }
-            newest_ymy = if pre.is_some() {
-                m_dg.copy_from_slice(&dg);
-                precondition(&mut m_dg, &x_new, &mut scratch);
-                dot(&dg, &m_dg)
-            } else {
-                dot(&dg, &dg)
-            };
+            newest_ymy = ymy;
             history.push_back((s, dg, 1.0 / sy));
         }
         std::mem::swap(&mut y, &mut y_new);

@@ -57,8 +57,9 @@ pub struct CutoffSummary {
     pub auto: bool,
     /// The tolerance on the relative tangential gradient error (auto).
     pub tol: Option<f64>,
-    /// Mean neighbours per point within rc + skin (the lists' length), and list builds;
-    /// for gpu-cutoff, which keeps no lists, the pairs within rc and its cell sorts.
+    /// Neighbours per point within rc + skin for a uniform density, (N − 1)(rc + skin)²/4
+    /// (the cluster lists hold blocks, not pairs), and list builds; for gpu-cutoff, which
+    /// keeps no lists, the pairs within rc it counted and its cell sorts.
     pub neighbours: f64,
     pub list_builds: usize,
     /// The continuum energy of the pairs left out, added to the energies.

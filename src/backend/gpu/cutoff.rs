@@ -6,10 +6,10 @@
 //! Per evaluation the host sorts the points into cubic cells of side ≥ rc
 //! ([`CellOrder`], from [`CellGrid`]'s order), uploads them in cell order as double-f32 with
 //! each cell's start offset, and reads back one row (gradient, energy) and one pair of
-//! counts per point. Memory is O(N) on host and device: 40 bytes per point on the device
+//! counts per point. Memory is O(N) on host and device: 60 bytes per point on the device
 //! plus 4 bytes per cell of the grid (≤ 160³).
 //!
-//! Sorted every evaluation, not kept with a skin: the sort is O(N) host work, 0.5–0.7 % of
+//! Sorted every evaluation, not kept with a skin: the sort is O(N) host work, 0.7–1.0 % of
 //! an evaluation on lavapipe (V3 α = 7, rc = 8 r0, N = 1e4–1e6: 0.75 ms of 75 ms, 53 ms of
 //! 7.5 s; examples/large_n_bench), while a skin would grow the cells, and with them the
 //! candidates every invocation loops over, by ((rc + skin)/rc)² (1.27× at the default skin).
