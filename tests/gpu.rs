@@ -315,27 +315,8 @@ fn bench_json_has_the_documented_keys() {
 fn wgsl_structs_match_rust_layouts() {
     use unisphere::potential::F32Params;
     let check = |module: &str, name: &str, size: usize, offsets: &[u32]| {
-        let src = wgsl::modules()
-            .into_iter()
-            .find(|(m, _)| *m == module)
-            .unwrap()
-            .1;
-        let m = naga::front::wgsl::parse_str(&src).unwrap();
-        let mut layouter = naga::proc::Layouter::default();
-        layouter.update(m.to_ctx()).unwrap();
-        let (handle, ty) = m
-            .types
-            .iter()
-            .find(|(_, t)| t.name.as_deref() == Some(name))
-            .unwrap_or_else(|| panic!("{module}: no struct {name}"));
-        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
-            panic!("{name} is not a struct")
-        };
-        assert_eq!(
-            layouter[handle].size as usize, size,
-            "{module}: {name} size"
-        );
-        let got: Vec<u32> = members.iter().map(|m| m.offset).collect();
+        let (got_size, got) = common::wgsl_layout(module, name);
+        assert_eq!(got_size, size, "{module}: {name} size");
         assert_eq!(got, offsets, "{module}: {name} offsets");
     };
     let f = F32Params {

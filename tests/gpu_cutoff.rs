@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use unisphere::backend::cutoff::CutoffBackend;
 use unisphere::backend::gpu::cutoff::{self as gc, GpuCutoff};
-use unisphere::backend::gpu::{context::wgsl, GpuOptions};
+use unisphere::backend::gpu::GpuOptions;
 use unisphere::backend::neighbours::CellGrid;
 use unisphere::backend::{Backend, Precision};
 use unisphere::potential::{Cutoff, Kind, Potential};
@@ -255,28 +255,7 @@ fn gpu_cutoff_twin_keeps_rc_and_limits_are_clear() {
 /// reflection, no GPU needed).
 #[test]
 fn cell_structs_match_rust_layouts() {
-    let layout = |module: &str, name: &str| -> (usize, Vec<u32>) {
-        let src = wgsl::modules()
-            .into_iter()
-            .find(|(m, _)| *m == module)
-            .unwrap()
-            .1;
-        let m = naga::front::wgsl::parse_str(&src).unwrap();
-        let mut layouter = naga::proc::Layouter::default();
-        layouter.update(m.to_ctx()).unwrap();
-        let (h, ty) = m
-            .types
-            .iter()
-            .find(|(_, t)| t.name.as_deref() == Some(name))
-            .unwrap_or_else(|| panic!("{module}: no struct {name}"));
-        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
-            panic!("{name} is not a struct")
-        };
-        (
-            layouter[h].size as usize,
-            members.iter().map(|m| m.offset).collect(),
-        )
-    };
+    let layout = common::wgsl_layout;
     assert_eq!(
         layout("switch_probe", "SwitchParams"),
         (std::mem::size_of::<gc::SwitchParams>(), vec![0, 4, 8, 12])

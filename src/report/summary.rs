@@ -97,31 +97,12 @@ impl RunSummary {
         let clock = std::time::Instant::now();
         let (energy_start, _) = energy_and_min_distance(pot, &start.points);
         let (energy, min_distance) = energy_and_min_distance(pot, &out.points.points);
-        RunSummary {
-            start: what.to_string(),
-            n: start.len(),
-            potential: pot.kind,
-            alpha: pot.alpha,
-            r0: pot.r0,
-            method,
-            backend,
-            energy,
-            energy_backend: out.energy,
-            energy_start,
-            min_distance,
-            grad: out.grad,
-            gtol,
-            steps: out.steps,
-            evaluations: out.evaluations,
-            stop: out.reason,
-            seconds: out.seconds + clock.elapsed().as_secs_f64(),
-            restarts,
-            phases: out.phases.clone(),
-            hessian: out.hessian.clone(),
-            escapes: out.escapes,
-            cutoff: None,
-            all_pairs_reason: None,
-        }
+        let mut s = RunSummary::new_parts(what, start, pot, method, backend, (gtol, restarts), out);
+        s.energy = energy;
+        s.energy_start = energy_start;
+        s.min_distance = min_distance;
+        s.seconds = out.seconds + clock.elapsed().as_secs_f64();
+        s
     }
 
     /// As [`new`](Self::new) for a cutoff run: the energies are cutoff energies with the

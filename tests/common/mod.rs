@@ -74,3 +74,28 @@ pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
     let den: f64 = b.iter().map(|y| y * y).sum();
     (num / den).sqrt()
 }
+
+/// (size, member offsets) of the WGSL struct `name` in shader module `module`, by naga's
+/// layouter: what host structs that mirror it must match.
+pub fn wgsl_layout(module: &str, name: &str) -> (usize, Vec<u32>) {
+    let src = unisphere::backend::gpu::context::wgsl::modules()
+        .into_iter()
+        .find(|(m, _)| *m == module)
+        .unwrap_or_else(|| panic!("no shader module {module}"))
+        .1;
+    let m = naga::front::wgsl::parse_str(&src).unwrap();
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(m.to_ctx()).unwrap();
+    let (h, ty) = m
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("{module}: no struct {name}"));
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("{name} is not a struct")
+    };
+    (
+        layouter[h].size as usize,
+        members.iter().map(|m| m.offset).collect(),
+    )
+}
