@@ -22,6 +22,8 @@ pub enum Error {
     Cutoff(#[from] CutoffError),
     #[error(transparent)]
     FarField(#[from] crate::backend::farfield::FarFieldError),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
     /// An optimizer or measure setting outside its domain.
     #[error("{name} {rule}, got {value}")]
     Setting {
@@ -198,6 +200,28 @@ pub enum HessianError {
     BadLength { got: usize, expected: usize },
     #[error("invalid Lanczos options: {0}")]
     BadOptions(&'static str),
+}
+
+/// A [`Plan`](crate::plan::Plan) that cannot be carried out.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error(
+        "a cutoff sum runs on the CPU in f64 (cpu-f64-cutoff) or on the GPU (gpu-cutoff), \
+         not on the {0} backend"
+    )]
+    CutoffBackend(&'static str),
+    #[error("the far-field sum runs on the CPU in f64 (cpu-f64-fmm), not on the {0} backend")]
+    FarFieldBackend(&'static str),
+    #[error(
+        "the far-field sum serves the long-range potentials (coulomb, riesz, v1/v3 with \
+         α ≤ 3); {0} is short-ranged: use a cutoff"
+    )]
+    FarFieldShortRange(String),
+    #[error("a cutoff and the far field are two ways to a fast sum; ask for one")]
+    CutoffAndFarField,
+    /// The sum ("cutoff", "far-field") the Hessian cannot use.
+    #[error("the Hessian sums all pairs (O(N²)); it cannot run on a {0} sum")]
+    HessianNeedsAllPairs(&'static str),
 }
 
 /// Invalid cutoff settings.

@@ -22,7 +22,7 @@
 //!
 //! The crate is layered; an arrow only points down (ARCHITECTURE.md draws it):
 //! `points`, `potential`, `sum`, `sphere`, `error` → `generate`, `backend` → `optimize`,
-//! `measure` → `report`. The command line (`src/cli`, behind the default `cli` feature) sits
+//! `measure` → `plan` → `report`. The command line (`src/cli`, behind the default `cli` feature) sits
 //! on top; the library prints nothing, reads no environment variable and returns typed
 //! [`Error`]s.
 
@@ -33,6 +33,7 @@ pub mod generate;
 pub mod limits;
 pub mod measure;
 pub mod optimize;
+pub mod plan;
 pub mod points;
 pub mod potential;
 pub mod report;

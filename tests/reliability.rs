@@ -207,10 +207,10 @@ fn measure_into_a_closed_pipe_panicked_with_broken_pipe() {
     );
 }
 
-/// Runs and asserts it is refused before any work, returning stderr: within a second of
-/// the child's own CPU time (user + system, from wait4), which a loaded machine or the
-/// other tests of this binary do not stretch as they stretch the wall clock.
-fn refuses_fast(args: &[&str]) -> String {
+/// Runs the binary and returns (exited with 0, stdout, stderr, the child's own CPU time in
+/// seconds: user + system, from wait4), which a loaded machine or the other tests of this
+/// binary do not stretch as they stretch the wall clock.
+fn run_cpu_timed(args: &[&str]) -> (bool, String, String, f64) {
     use std::io::Read;
     let mut child = bin()
         .args(args)
@@ -219,22 +219,30 @@ fn refuses_fast(args: &[&str]) -> String {
         .stderr(Stdio::piped())
         .spawn()
         .expect("binary runs");
-    let (mut out, mut err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
-    let out = std::thread::spawn(move || std::io::copy(&mut out, &mut std::io::sink()));
-    let err = std::thread::spawn(move || {
-        let mut s = String::new();
-        err.read_to_string(&mut s).map(|_| s)
-    });
+    let (out, err) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+    let read = |mut r: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            r.read_to_string(&mut s).map(|_| s)
+        })
+    };
+    let (out, err) = (read(Box::new(out)), read(Box::new(err)));
     let pid = child.id() as libc::pid_t;
     let (mut status, mut usage) = (0, unsafe { std::mem::zeroed::<libc::rusage>() });
     // SAFETY: waits for our own child, which `child` never waits for afterwards.
     assert_eq!(unsafe { libc::wait4(pid, &mut status, 0, &mut usage) }, pid);
-    out.join().unwrap().unwrap();
-    let err = err.join().unwrap().unwrap();
+    let (out, err) = (out.join().unwrap().unwrap(), err.join().unwrap().unwrap());
     let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
     let cpu = secs(usage.ru_utime) + secs(usage.ru_stime);
-    let refused = !(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0);
-    assert!(refused, "{args:?} was not refused");
+    let ok = libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0;
+    (ok, out, err, cpu)
+}
+
+/// Runs and asserts it is refused before any work (within a second of its own CPU time),
+/// returning stderr.
+fn refuses_fast(args: &[&str]) -> String {
+    let (ok, _, err, cpu) = run_cpu_timed(args);
+    assert!(!ok, "{args:?} was not refused");
     assert!(cpu < 1.0, "{args:?} took {cpu:.2} s of CPU time");
     err
 }
@@ -268,11 +276,11 @@ fn generate_lp_m_100000_was_oom_killed() {
 
 #[test]
 fn generate_list_of_a_trillion_was_oom_killed() {
-    let t = Instant::now();
-    let o = run(&["generate", "--list", "1000000000000", "--json"]);
-    assert!(t.elapsed() < Duration::from_secs(1), "{:?}", t.elapsed());
-    assert!(o.status.success(), "{}", stderr(&o));
-    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    // Within a second of its own CPU time: it computes the candidates, it builds no set.
+    let (ok, out, err, cpu) = run_cpu_timed(&["generate", "--list", "1000000000000", "--json"]);
+    assert!(cpu < 1.0, "{cpu:.2} s of CPU time");
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let target = 1_000_000_000_000u64;
     let c = v["candidates"].as_array().unwrap();
     // Each family's pair brackets the target, and each N is what its parameters give.

@@ -16,6 +16,7 @@ mod kernel_f64;
 mod measure;
 mod optimize;
 mod paper;
+mod plan;
 mod plot;
 mod points_io;
 mod potentials;

@@ -10,10 +10,11 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::cell::{Cell, RefCell};
 use std::time::{Duration, Instant};
-use unisphere::backend::{self, gpu::GpuOptions, BackendKind};
+use unisphere::backend::{self, cutoff::Mode, gpu::GpuOptions, BackendKind};
 use unisphere::error::Error;
 use unisphere::measure;
 use unisphere::optimize::{self as opt, Method, Observer, TraceRow};
+use unisphere::plan::Plan;
 use unisphere::points::{validate_rows, NORM_TOLERANCE};
 use unisphere::potential::{Kind, Potential};
 use unisphere::{generate, PointSet};
@@ -28,6 +29,9 @@ fn to_py(e: Error) -> PyErr {
         | Error::Generate(_)
         | Error::Points(_)
         | Error::Setting { .. }
+        | Error::Cutoff(_)
+        | Error::FarField(_)
+        | Error::Plan(_)
         | Error::TooFewPoints { .. } => PyValueError::new_err(msg),
         _ => PyRuntimeError::new_err(msg),
     }
@@ -106,6 +110,25 @@ fn backend_kind(name: &str) -> PyResult<BackendKind> {
         _ => {
             return Err(value_error(format!(
                 "backend must be one of auto, cpu, cpu-f64, cpu-f64-simd, gpu; got {name:?}"
+            )))
+        }
+    })
+}
+
+/// "auto", "none" or rc in units of r0, as the command line's --cutoff reads it.
+fn cutoff_mode(text: &str) -> PyResult<Mode> {
+    text.parse::<Mode>()
+        .map_err(|e| value_error(format!("cutoff: {e}")))
+}
+
+fn precondition(name: &str) -> PyResult<opt::Precondition> {
+    Ok(match name.to_ascii_lowercase().as_str() {
+        "auto" => opt::Precondition::Auto,
+        "always" => opt::Precondition::Always,
+        "never" => opt::Precondition::Never,
+        _ => {
+            return Err(value_error(format!(
+                "precondition must be auto, always or never; got {name:?}"
             )))
         }
     })
@@ -227,7 +250,7 @@ impl Observer for SignalObserver {
 /// trace or None, the exception a signal handler raised or None).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (points, potential_name, alpha, r0, method_name, backend_name, gtol, max_steps, restarts, seed, polish, trace, adapter))]
+#[pyo3(signature = (points, potential_name, alpha, r0, method_name, backend_name, gtol, max_steps, restarts, seed, polish, trace, adapter, cutoff="none", cutoff_tol=None, precondition_name="auto", far_field=false, fmm_tol=None))]
 fn optimize<'py>(
     py: Python<'py>,
     points: PyReadonlyArray2<'py, f64>,
@@ -243,11 +266,18 @@ fn optimize<'py>(
     polish: bool,
     trace: bool,
     adapter: Option<String>,
+    cutoff: &str,
+    cutoff_tol: Option<f64>,
+    precondition_name: &str,
+    far_field: bool,
+    fmm_tol: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    if fmm_tol.is_some() && !far_field {
+        return Err(value_error("fmm_tol goes with far_field=True"));
+    }
     let max_steps = steps_limit(max_steps)?;
     let start = points_from(py, &points)?;
     let pot = potential(potential_name, alpha, r0, start.len())?;
-    let kind = backend_kind(backend_name)?;
     let opts = opt::Options {
         method: method(method_name)?,
         max_steps,
@@ -255,18 +285,27 @@ fn optimize<'py>(
         restarts,
         seed,
         polish,
+        precondition: precondition(precondition_name)?,
         ..opt::Options::default()
     };
-    let gpu = gpu_options(adapter);
-    let (out, name, raised) = py
+    // The command line's plan: the library resolves it (auto, the cutoff, the far field).
+    let plan = Plan {
+        backend: backend_kind(backend_name)?,
+        gpu: gpu_options(adapter),
+        cutoff: cutoff_mode(cutoff)?,
+        cutoff_tol,
+        far_field: far_field.then(|| fmm_tol.unwrap_or(backend::farfield::DEFAULT_TOL)),
+        ..Plan::default()
+    };
+    let (out, name, sum, raised) = py
         .detach(|| -> Result<_, Error> {
-            let mut b = backend::make_with(kind, pot, &gpu)?;
+            let mut ev = plan.prepare(pot, start.len())?.resolve(&start, gtol)?;
             let mut obs = SignalObserver {
                 last: Cell::new(Instant::now()),
                 raised: RefCell::new(None),
             };
-            let out = opt::optimize_observed(&start, b.as_mut(), &opts, &mut obs)?;
-            Ok((out, b.name(), obs.raised.into_inner()))
+            let out = opt::optimize_observed(&start, ev.backend(), &opts, &mut obs)?;
+            Ok((out, ev.name(), ev.sum, obs.raised.into_inner()))
         })
         .map_err(to_py)?;
     let d = PyDict::new(py);
@@ -279,6 +318,10 @@ fn optimize<'py>(
     d.set_item("evaluations", out.evaluations)?;
     d.set_item("seconds", out.seconds)?;
     d.set_item("backend", name)?;
+    d.set_item(
+        "sum",
+        serde_json::to_string(&sum).expect("the sum record serializes"),
+    )?;
     if trace {
         let t = PyDict::new(py);
         let col = |f: fn(&TraceRow) -> f64| out.trace.iter().map(f).collect::<Vec<f64>>();
@@ -307,7 +350,7 @@ fn optimize<'py>(
 /// Every measure, as the JSON text `measure --json` prints.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (points, nu, lmax, caps, seed, energies, riesz, potential_name, alpha, r0, wce_s=None))]
+#[pyo3(signature = (points, nu, lmax, caps, seed, energies, riesz, potential_name, alpha, r0, wce_s=None, cutoff="none", cutoff_tol=None))]
 fn measure_json(
     py: Python<'_>,
     points: PyReadonlyArray2<'_, f64>,
@@ -321,6 +364,8 @@ fn measure_json(
     alpha: Option<f64>,
     r0: Option<f64>,
     wce_s: Option<f64>,
+    cutoff: &str,
+    cutoff_tol: Option<f64>,
 ) -> PyResult<String> {
     let set = points_from(py, &points)?;
     let pot = match potential_name {
@@ -338,8 +383,15 @@ fn measure_json(
         wce_s,
         qmc: None,
     };
-    let report = py.detach(|| measure::measure(&set, &opts)).map_err(to_py)?;
-    Ok(unisphere::report::json(&report))
+    let plan = Plan {
+        cutoff: cutoff_mode(cutoff)?,
+        cutoff_tol,
+        ..Plan::default()
+    };
+    let measured = py
+        .detach(|| unisphere::plan::measure_observed(&set, &opts, &plan, &mut ()))
+        .map_err(to_py)?;
+    Ok(unisphere::report::json(&measured))
 }
 
 /// (E, smallest distance) of a potential, in f64 with compensated sums.
@@ -489,8 +541,11 @@ fn sweep<'py>(
         seed,
     };
     let settings = Settings {
-        backend: backend_kind(backend_name)?,
-        gpu: gpu_options(adapter),
+        plan: Plan {
+            backend: backend_kind(backend_name)?,
+            gpu: gpu_options(adapter),
+            ..Plan::default()
+        },
         options: opt::Options {
             gtol,
             max_steps,

@@ -136,3 +136,75 @@ def test_measure_qmc_keys_equal_cli(cli, tmp_path):
     assert set(got["covering_radius"]) == {"chord", "angle_deg", "at"}
     with pytest.raises(ValueError, match="between 1 and 2"):
         unisphere.measure(pts, wce_s=2.0)
+
+
+@pytest.fixture(scope="module")
+def lp30_cutoff_run(cli, tmp_path_factory):
+    """`unisphere run lp --m 30 --n 30 --cutoff auto` (V3 α = 7, N = 27002): its points and
+    summary."""
+    out = tmp_path_factory.mktemp("lp30") / "lp30.npy"
+    p = cli("run", "lp", "--m", 30, "--n", 30, "--cutoff", "auto", "-o", out, "-q", "--json")
+    return out, json.loads(p.stdout)
+
+
+def test_optimize_cutoff_auto_equals_cli_run(lp30_cutoff_run):
+    # Issue 17: Python reaches the cutoff through the library's plan layer, as the CLI does:
+    # the same evaluator, the same points and energy, bit for bit.
+    out, summary = lp30_cutoff_run
+    res = unisphere.optimize(unisphere.lp(30, 30), potential="v3", alpha=7.0, cutoff="auto")
+    same_bits(res.points, np.load(out))
+    assert res.energy == summary["energy_backend"]
+    assert (res.steps, res.evaluations, res.stop) == (summary["steps"], summary["evaluations"], summary["stop"])
+    assert res.backend == summary["backend"] and res.backend.startswith("cpu-f64-cutoff")
+    assert res.sum["sum"] == "cutoff" and res.sum["auto"] and not res.sum["gpu"]
+    assert res.sum["rc_r0"] == summary["cutoff"]["rc_r0"]
+    assert res.sum["tol"] == summary["cutoff"]["tol"] == 1e-7
+    assert res.sum["start"] == summary["cutoff"]["start"]
+    assert res.converged
+
+
+@pytest.mark.parametrize("cutoff,flag", [("auto", "auto"), (4.0, "4")])
+def test_measure_cutoff_equals_cli(cli, lp30_cutoff_run, cutoff, flag):
+    out, _ = lp30_cutoff_run
+    expected = json.loads(
+        cli("measure", "-i", out, "--json", "-p", "v3", "-a", 7, "--cutoff", flag).stdout
+    )
+    got = unisphere.measure(np.load(out), potential="v3", alpha=7.0, cutoff=cutoff)
+    assert as_lists(got) == json.loads(json.dumps(expected))
+    assert got["cutoff"]["rc_r0"] == (4.0 if flag == "4" else expected["cutoff"]["rc_r0"])
+    assert got["energy"]["potential"] == expected["energy"]["potential"]
+
+
+def test_optimize_precondition_and_far_field_equal_cli(cli, tmp_path):
+    start = unisphere.random(200, seed=9)
+    np.save(tmp_path / "s.npy", start)
+    for kw, flags in [
+        (dict(precondition="always"), ["--precondition", "always"]),
+        (dict(potential="coulomb", far_field=True, fmm_tol=1e-6), ["-p", "coulomb", "--far-field", "--fmm-tol", "1e-6"]),
+    ]:
+        summary = json.loads(
+            cli("optimize", "-i", tmp_path / "s.npy", "-o", tmp_path / "o.npy", "-q", "--json", *flags).stdout
+        )
+        res = unisphere.optimize(start, **kw)
+        same_bits(res.points, np.load(tmp_path / "o.npy"))
+        assert res.energy == summary["energy_backend"]
+        if "far_field" in kw:
+            assert res.sum["sum"] == "far-field" and res.sum["tol"] == 1e-6
+            assert res.sum["start"] == summary["far_field"]["start"]
+            assert res.sum["start"]["rel_tangential"] <= 1e-6
+        else:
+            assert res.sum == {"sum": "all-pairs", "reason": None}
+
+
+def test_plan_errors_are_value_errors():
+    pts = unisphere.random(100, seed=2)
+    with pytest.raises(ValueError, match="expected auto, none or a number"):
+        unisphere.optimize(pts, cutoff="sometimes")
+    with pytest.raises(ValueError, match="precondition must be auto, always or never"):
+        unisphere.optimize(pts, precondition="yes")
+    with pytest.raises(ValueError, match="long-range"):
+        unisphere.optimize(pts, far_field=True)
+    with pytest.raises(ValueError, match="fmm_tol goes with far_field"):
+        unisphere.optimize(pts, fmm_tol=1e-6)
+    with pytest.raises(ValueError, match="cutoff"):
+        unisphere.optimize(pts, cutoff=4.0, backend="cpu")

@@ -144,6 +144,10 @@ class OptimizeResult:
         within f64 rounding above gtol) or "interrupted" (Ctrl-C).
     steps, evaluations, seconds: the work done.
     backend: what ran ("cpu-f64-simd (avx2)", "gpu (…)", with "→ f64" phases).
+    sum: how the energies were summed, as the library's plan resolved it: {"sum":
+        "all-pairs", "reason": …}, {"sum": "cutoff", "rc_r0": …, "auto": …, "tol": …,
+        "start": {the error bound at the start}, "gpu": …} or {"sum": "far-field", "tol": …,
+        "start": {the error measured at the start}}.
     trace: with `trace=True`, a dict of numpy arrays, one entry per accepted step: step,
         energy, grad, step_size, evaluations, seconds; else None.
     """
@@ -156,6 +160,7 @@ class OptimizeResult:
     evaluations: int
     seconds: float
     backend: str
+    sum: Dict[str, Any] = field(default_factory=dict, repr=False)
     trace: Optional[Dict[str, _np.ndarray]] = field(default=None, repr=False)
 
     @property
@@ -179,11 +184,18 @@ def optimize(
     polish: bool = True,
     trace: bool = False,
     adapter: Optional[str] = None,
+    cutoff: Union[str, float] = "none",
+    cutoff_tol: Optional[float] = None,
+    precondition: str = "auto",
+    far_field: bool = False,
+    fmm_tol: Optional[float] = None,
 ) -> OptimizeResult:
     """Moves `points` downhill in the energy E = Σ_{i<j} V(r_ij) on the unit sphere.
 
     The same run as `unisphere optimize -i FILE -p POTENTIAL -a ALPHA --method METHOD
-    --backend BACKEND --gtol GTOL --max-steps MAX_STEPS`: the same points, bit for bit.
+    --backend BACKEND --gtol GTOL --max-steps MAX_STEPS --cutoff CUTOFF --precondition
+    PRECONDITION [--far-field --fmm-tol FMM_TOL]`: the same points and energy, bit for bit
+    (the evaluator is chosen by the same plan layer in the library).
 
     Parameters
     ----------
@@ -214,10 +226,28 @@ def optimize(
         Record every accepted step in `OptimizeResult.trace`.
     adapter : str, optional
         The GPU adapter (a part of its name; default: WGPU_ADAPTER_NAME). See `devices()`.
+    cutoff : "none" | "auto" | float
+        Sum only the pairs closer than rc (cluster lists, O(N·k), f64 on all cores;
+        backend="gpu": gpu-cutoff): "auto" picks the smallest rc whose error bound on the
+        relative tangential gradient is ≤ cutoff_tol (all pairs for long-range potentials);
+        a number is rc in units of r0. Energies then include the continuum tail of the pairs
+        left out. The way to N ≈ 10⁶.
+    cutoff_tol : float, optional
+        What cutoff="auto" allows for the relative tangential-gradient error; default
+        gtol/10.
+    precondition : "auto" | "always" | "never"
+        L-BFGS's start matrix: the nearest-neighbour graph Laplacian (auto: from N = 5000
+        on) or the identity.
+    far_field : bool
+        Sum a long-range potential (coulomb, riesz, v1/v3 with α ≤ 3) by the fast multipole
+        method (cpu-f64-fmm) to relative accuracy fmm_tol; its error, measured at the start,
+        is in `.sum["start"]`.
+    fmm_tol : float, optional
+        far_field's relative tangential-gradient error, 1e-9 to 1e-2 (default 1e-8).
 
     Returns
     -------
-    OptimizeResult with .points, .energy, .grad, .stop, .steps (and .trace).
+    OptimizeResult with .points, .energy, .grad, .stop, .steps, .sum (and .trace).
 
     Ctrl-C
     ------
@@ -246,13 +276,28 @@ def optimize(
         bool(polish),
         bool(trace),
         adapter,
+        _cutoff(cutoff),
+        None if cutoff_tol is None else float(cutoff_tol),
+        precondition,
+        bool(far_field),
+        None if fmm_tol is None else float(fmm_tol),
     )
+    d["sum"] = _json.loads(d["sum"])
     raised = d.pop("raised")
     result = OptimizeResult(**d)
     if raised is not None:
         raised.result = result
         raise raised
     return result
+
+
+def _cutoff(cutoff: Union[str, float]) -> str:
+    """The cutoff as the command line writes it: "auto", "none" or rc in units of r0."""
+    if isinstance(cutoff, str):
+        return cutoff
+    if isinstance(cutoff, bool) or not isinstance(cutoff, (int, float)):
+        raise ValueError(f'cutoff must be "auto", "none" or a number > 0 (rc in units of r0), got {cutoff!r}')
+    return repr(float(cutoff))
 
 
 # Measure ----------------------------------------------------------------------------------
@@ -290,6 +335,8 @@ def measure(
     alpha: Optional[float] = None,
     r0: Optional[float] = None,
     wce_s: Optional[float] = None,
+    cutoff: Union[str, float] = "none",
+    cutoff_tol: Optional[float] = None,
     as_json: bool = False,
 ) -> Union[Dict[str, Any], str]:
     """Every uniformity measure of the paper, exact in f64.
@@ -322,6 +369,11 @@ def measure(
         Also the worst-case quadrature error in H^s, 1 < s < 2 (distance kernel
         |x − y|^(2s−2)); `wce[0]` is always H^{3/2}'s, `wce[1]` this one's. The distance sums
         behind wce, cap_discrepancy_l2 and energy.distance_sum run when the energies do.
+    cutoff, cutoff_tol : optional
+        The potential's energy on a cutoff (as `measure --cutoff`): "auto" picks rc from a
+        bound at cutoff_tol (default 1e-7), a number is rc in units of r0; energy.potential
+        is then the energy of the pairs within rc plus the continuum tail, and the report
+        gains a "cutoff" key with rc and the error bound. "none": all pairs.
     """
     text = _unisphere.measure_json(
         _points(points),
@@ -335,6 +387,8 @@ def measure(
         None if alpha is None else float(alpha),
         None if r0 is None else float(r0),
         None if wce_s is None else float(wce_s),
+        _cutoff(cutoff),
+        None if cutoff_tol is None else float(cutoff_tol),
     )
     return text if as_json else _arrays(_json.loads(text))
 

@@ -32,6 +32,11 @@ def optimize(
     polish: bool,
     trace: bool,
     adapter: Optional[str],
+    cutoff: str = "none",
+    cutoff_tol: Optional[float] = None,
+    precondition_name: str = "auto",
+    far_field: bool = False,
+    fmm_tol: Optional[float] = None,
 ) -> Dict[str, Any]: ...
 def measure_json(
     points: Points,
@@ -45,6 +50,8 @@ def measure_json(
     alpha: Optional[float],
     r0: Optional[float],
     wce_s: Optional[float] = None,
+    cutoff: str = "none",
+    cutoff_tol: Optional[float] = None,
 ) -> str: ...
 def energy(
     points: Points, potential_name: str, alpha: Optional[float], r0: Optional[float]

@@ -5,8 +5,9 @@ use super::interrupt::Interrupted;
 use clap::Args;
 use std::path::Path;
 use std::time::Duration;
-use unisphere::backend::{self, gpu, gpu::GpuOptions, Backend, BackendKind};
-use unisphere::error::{CutoffError, Error, GpuError, PotentialError, Setting};
+use unisphere::backend::{self, gpu::GpuOptions, Backend, BackendKind};
+use unisphere::error::{CutoffError, Error, GpuError, PlanError, PotentialError, Setting};
+use unisphere::plan::Plan;
 use unisphere::points::Format;
 use unisphere::potential::{Kind, Potential};
 use unisphere::PointSet;
@@ -62,42 +63,21 @@ impl BackendArgs {
         self.adapter.build(self.backend, pot)
     }
 
-    /// The backend for N points: a GPU is opened and its buffer limit checked against N
-    /// first, before any host work on the points.
-    pub fn build_for(&self, pot: Potential, n: usize) -> anyhow::Result<Box<dyn Backend>> {
-        let opts = gpu_options(self.adapter.adapter.as_deref());
-        let on_gpu = |a: &wgpu::Adapter| -> anyhow::Result<Box<dyn Backend>> {
-            let g = gpu::GpuBackend::on(pot, a, &opts).map_err(explain)?;
-            g.check_fits(n).map_err(|e| explain(e.into()))?;
-            Ok(Box::new(g))
-        };
-        match self.backend {
-            BackendKind::Gpu => on_gpu(&gpu::pick_adapter(&opts, false).explained()?),
-            BackendKind::Auto if opts.adapter.is_some() => {
-                on_gpu(&gpu::pick_adapter(&opts, false).explained()?)
-            }
-            // The same choice as the library's auto: a hardware GPU if there is one.
-            BackendKind::Auto => match gpu::pick_adapter(&opts, true) {
-                Ok(a) => on_gpu(&a),
-                Err(_) => self.build(pot),
-            },
-            _ => self.build(pot),
-        }
+    /// The plan of these flags and the cutoff's: the library's plan layer resolves it
+    /// (`auto`, the cutoff, gpu-cutoff); the command line does not choose.
+    pub fn plan(&self, cutoff: &CutoffArgs) -> Plan {
+        plan(self.backend, self.adapter.adapter.as_deref(), cutoff)
     }
+}
 
-    /// The GPU cutoff backend (`--backend gpu --cutoff`) for N points, rc in units of r0;
-    /// its buffer limit is checked against N first, as [`BackendArgs::build_for`] does.
-    pub fn gpu_cutoff(
-        &self,
-        pot: Potential,
-        rc_r0: f64,
-        n: usize,
-    ) -> anyhow::Result<gpu::GpuCutoff> {
-        let opts = gpu_options(self.adapter.adapter.as_deref());
-        let a = gpu::pick_adapter(&opts, false).explained()?;
-        let g = gpu::GpuCutoff::with_rc_units(pot, rc_r0, &a, &opts).map_err(explain)?;
-        g.check_fits(n).map_err(|e| explain(e.into()))?;
-        Ok(g)
+/// The plan of --backend, --adapter and the cutoff flags.
+pub fn plan(backend: BackendKind, adapter: Option<&str>, cutoff: &CutoffArgs) -> Plan {
+    Plan {
+        backend,
+        gpu: gpu_options(adapter),
+        cutoff: cutoff.cutoff,
+        cutoff_tol: cutoff.cutoff_tol,
+        ..Plan::default()
     }
 }
 
@@ -281,6 +261,34 @@ pub fn explain(e: Error) -> anyhow::Error {
             format!("{e}; --max-memory SIZE sets the limit (by default the memory available now)")
         }
         Error::Interrupted => return Interrupted.into(),
+        Error::Plan(p) => match p {
+            PlanError::CutoffBackend(b) => format!(
+                "--cutoff runs on the CPU in f64 (cpu-f64-cutoff) or with --backend gpu \
+                 (gpu-cutoff); drop --backend {b} or use --cutoff none"
+            ),
+            PlanError::FarFieldBackend(b) => {
+                format!("--far-field runs on the CPU in f64 (cpu-f64-fmm); drop --backend {b}")
+            }
+            PlanError::FarFieldShortRange(pot) => format!(
+                "--far-field serves the long-range potentials (coulomb, riesz, v1/v3 with α ≤ \
+                 3); for {pot} use --cutoff auto"
+            ),
+            PlanError::CutoffAndFarField => {
+                "--far-field and --cutoff are two ways to a fast sum; use one".into()
+            }
+            PlanError::HessianNeedsAllPairs(sum) => format!(
+                "--hessian and --escape sum all pairs (O(N²)); use them {}",
+                if *sum == "cutoff" {
+                    "with --cutoff none"
+                } else {
+                    "without --far-field"
+                }
+            ),
+        },
+        Error::FarField(unisphere::backend::farfield::FarFieldError::Tol(t)) => format!(
+            "--fmm-tol must be a number from {:e} to 1e-2, got {t}",
+            unisphere::backend::farfield::MIN_TOL
+        ),
         Error::Cutoff(c) => match c {
             CutoffError::Rc(v) => {
                 format!("--cutoff must be auto, none or a number > 0 (rc in units of r0), got {v}")

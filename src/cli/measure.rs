@@ -5,10 +5,10 @@ use super::interrupt::{self, Interrupted};
 use clap::Args;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use unisphere::backend::cutoff::{self, Resolved};
 use unisphere::limits::{MEASURE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
 use unisphere::measure::{self, distances, Options, Progress, Stage};
 use unisphere::optimize::{hessian, HESSIAN_EIGENVALUES};
+use unisphere::plan::Plan;
 use unisphere::points::{self, write_atomic_stoppable, Format};
 use unisphere::report::{self, key_values};
 
@@ -165,20 +165,6 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     } else {
         None
     };
-    // The potential's energy by the cutoff path: measure's own sum is all-pairs.
-    let mut by_cutoff = None;
-    if let Some(pot) = &potential {
-        let x = set.to_flat();
-        let tol = a.cutoff.cutoff_tol.unwrap_or(MEASURE_CUTOFF_TOL);
-        if let Resolved::Cutoff { rc_r0, start } =
-            cutoff::resolve(a.cutoff.cutoff, pot, &x, tol).explained()?
-        {
-            let mut g = vec![0.0; x.len()];
-            let e = cutoff::eval_direct(pot, rc_r0 * pot.r0, &x, &mut g);
-            by_cutoff = Some((pot.to_string(), e, start));
-        }
-    }
-    let summed = if by_cutoff.is_some() { None } else { potential };
     let opts = Options {
         nu: a.nu,
         lmax: a.lmax,
@@ -186,7 +172,7 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         seed: a.seed,
         energies,
         riesz: a.riesz,
-        potential: summed,
+        potential,
         wce_s: a.wce_s,
         qmc: None,
     };
@@ -196,11 +182,18 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         start: Instant::now(),
         bar: None,
     };
-    let report = measure::measure_observed(&set, &opts, &mut bar);
-    if matches!(report, Err(unisphere::Error::Interrupted)) {
+    // The potential's energy on the cutoff where one is asked for: the plan layer decides.
+    let plan = Plan {
+        cutoff: a.cutoff.cutoff,
+        cutoff_tol: a.cutoff.cutoff_tol,
+        ..Plan::default()
+    };
+    let measured = unisphere::plan::measure_observed(&set, &opts, &plan, &mut bar);
+    if matches!(measured, Err(unisphere::Error::Interrupted)) {
         eprintln!("interrupted: nothing measured");
     }
-    let report = report.explained()?;
+    let measured = measured.explained()?;
+    let report = &measured.report;
     drop(bar);
     if let Some(path) = &a.hist {
         let h = distances::histograms(&set.points, a.bins);
@@ -259,14 +252,9 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         None => None,
     };
     if a.json {
-        let mut v = serde_json::to_value(&report)?;
+        let mut v = serde_json::to_value(&measured)?;
         if let Some(g) = &group {
             v["symmetry"] = serde_json::to_value(g)?;
-        }
-        if let Some((name, e, b)) = &by_cutoff {
-            v["energy"]["potential"] = serde_json::json!(e);
-            v["energy"]["potential_name"] = serde_json::json!(name);
-            v["cutoff"] = serde_json::to_value(b)?;
         }
         if let Some(h) = &hessian {
             v["hessian"] = serde_json::to_value(h)?;
@@ -274,7 +262,10 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         println!("{}", report::json(&v));
         return Ok(());
     }
-    print!("{}", table(&report, hessian.as_ref()));
+    print!(
+        "{}",
+        table(report, measured.cutoff.as_ref(), hessian.as_ref())
+    );
     if let Some(g) = &group {
         print!(
             "{}",
@@ -287,29 +278,15 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
             )])
         );
     }
-    if let Some((name, e, b)) = &by_cutoff {
-        print!(
-            "{}",
-            key_values(&[
-                ("        potential", format!("{name}: {e:.12e}")),
-                (
-                    "        (cutoff)",
-                    format!(
-                        "rc = {:.3} r0, pairs within rc + continuum tail; rel. error ≤ {:.1e}",
-                        b.rc_r0, b.rel_energy
-                    )
-                ),
-            ])
-        );
-    }
     Ok(())
 }
 
-/// --cutoff-tol's default in measure (no gtol there).
-const MEASURE_CUTOFF_TOL: f64 = 1e-7;
-
 /// The report for people: one line a measure.
-fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> String {
+fn table(
+    report: &measure::Report,
+    cutoff: Option<&unisphere::backend::cutoff::Bound>,
+    hessian: Option<&hessian::HessianReport>,
+) -> String {
     let f = &report.first_peak;
     let opt = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.6e}"));
     let energy = |v: Option<f64>| v.map_or("—".to_string(), |x| format!("{x:.12e}"));
@@ -386,6 +363,15 @@ fn table(report: &measure::Report, hessian: Option<&hessian::HessianReport>) -> 
     }
     if let (Some(name), Some(val)) = (&e.potential_name, e.potential) {
         rows.push(("        potential", format!("{name}: {val:.12e}")));
+        if let Some(b) = cutoff {
+            rows.push((
+                "        (cutoff)",
+                format!(
+                    "rc = {:.3} r0, pairs within rc + continuum tail; rel. error ≤ {:.1e}",
+                    b.rc_r0, b.rel_energy
+                ),
+            ));
+        }
     }
     if e.coulomb.is_none() {
         rows.push((

@@ -16,12 +16,13 @@ use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use unisphere::backend::cutoff::{self, CutoffBackend, Mode, Resolved};
-use unisphere::backend::{Backend, BackendKind};
+use unisphere::backend::cutoff;
+use unisphere::backend::BackendKind;
 use unisphere::limits::{OPTIMIZE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
 use unisphere::optimize::{self, Method, Observer, Options, StopReason, TraceRow};
+use unisphere::plan::{self, Plan, Prepared, Sum};
 use unisphere::points::{self, Format};
-use unisphere::report::{self, CutoffRun, RunSummary};
+use unisphere::report::{self, RunSummary};
 use unisphere::PointSet;
 
 #[derive(Args, Debug, Clone)]
@@ -135,18 +136,19 @@ pub struct RunArgs {
 pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
     interrupt::install();
     let out = Target::new(a.output.as_deref(), a.output_format, &a.opts)?;
+    let plan = a.opts.plan()?;
     // A size the file declares is checked (memory, GPU buffers) before the file is read.
-    let backend = match points::peek_len(&a.input) {
+    let prepared = match points::peek_len(&a.input) {
         // An empty file is refused by the reader, with its name.
         Some(n) if n > 0 => {
             check_size(n, &a.opts)?;
-            Some(build_backend(n, &a.opts)?)
+            Some(prepare(&plan, n, &a.opts)?)
         }
         _ => None,
     };
     let start = read_points(&a.input, a.format)?;
     let what = a.input.display().to_string();
-    optimize_and_report(&start, &what, &a.opts, &out, backend)
+    optimize_and_report(&start, &what, &a.opts, &out, &plan, prepared)
 }
 
 pub fn run_generated(a: RunArgs) -> anyhow::Result<()> {
@@ -156,11 +158,12 @@ pub fn run_generated(a: RunArgs) -> anyhow::Result<()> {
         a.generator.output().output_format,
         &a.opts,
     )?;
+    let plan = a.opts.plan()?;
     let n = a.generator.count(&a.opts.limits)?;
     check_size(n, &a.opts)?;
-    let backend = build_backend(n, &a.opts)?;
+    let prepared = prepare(&plan, n, &a.opts)?;
     let (start, what, _) = a.generator.build()?;
-    optimize_and_report(&start, &what, &a.opts, &out, Some(backend)).context("optimizing")
+    optimize_and_report(&start, &what, &a.opts, &out, &plan, Some(prepared)).context("optimizing")
 }
 
 /// Memory for N points, before anything is allocated.
@@ -172,54 +175,28 @@ fn check_size(n: usize, o: &OptimizeOptions) -> anyhow::Result<()> {
     )
 }
 
-/// The potential and backend for N points (a GPU's size limit checked here, first).
-fn build_backend(
-    n: usize,
-    o: &OptimizeOptions,
-) -> anyhow::Result<Box<dyn unisphere::backend::Backend>> {
-    let pot = o.potential.build(n)?;
-    o.backend.build_for(pot, n)
+impl OptimizeOptions {
+    /// The evaluator these flags ask for, resolved by the library's plan layer.
+    fn plan(&self) -> anyhow::Result<Plan> {
+        anyhow::ensure!(
+            self.far_field || self.fmm_tol.is_none(),
+            "--fmm-tol goes with --far-field"
+        );
+        Ok(Plan {
+            far_field: self.far_field.then(|| {
+                self.fmm_tol
+                    .unwrap_or(unisphere::backend::farfield::DEFAULT_TOL)
+            }),
+            needs_all_pairs: self.hessian || self.escape,
+            ..self.backend.plan(&self.cutoff)
+        })
+    }
 }
 
-/// --far-field: the FMM backend, its error measured at the start and printed.
-fn far_field_backend(
-    pot: &unisphere::potential::Potential,
-    start: &PointSet,
-    o: &OptimizeOptions,
-) -> anyhow::Result<Box<dyn unisphere::backend::Backend>> {
-    use unisphere::backend::farfield::{FarField, DEFAULT_TOL, MIN_TOL};
-    anyhow::ensure!(
-        o.backend.backend == BackendKind::Auto,
-        "--far-field runs on the CPU in f64 (cpu-f64-fmm); drop --backend {}",
-        o.backend.backend.name()
-    );
-    anyhow::ensure!(
-        !(o.hessian || o.escape),
-        "--hessian and --escape sum all pairs (O(N²)); use them without --far-field"
-    );
-    anyhow::ensure!(
-        unisphere::backend::cutoff::long_range(pot),
-        "--far-field serves the long-range potentials (coulomb, riesz, v1/v3 with α ≤ 3); \
-         for {pot} use --cutoff auto"
-    );
-    let tol = o.fmm_tol.unwrap_or(DEFAULT_TOL);
-    anyhow::ensure!(
-        tol.is_finite() && (MIN_TOL..=1e-2).contains(&tol),
-        "--fmm-tol must be a number from {MIN_TOL:e} to 1e-2, got {tol}"
-    );
-    let f = FarField::new(*pot, tol).explained()?;
-    let x = start.to_flat();
-    let ev = f.evaluate(&x);
-    let m = f.sample_error(&x, &ev, 256);
-    eprintln!(
-        "note: --far-field {}: measured at the start against exact sums at {} points: \
-         relative tangential-gradient error {:.1e}, energy {:.1e} (requested {tol:.0e})",
-        unisphere::backend::Backend::name(&f),
-        m.k,
-        m.rel_tangential,
-        m.rel_energy
-    );
-    Ok(Box::new(f))
+/// The plan checked for N points (a GPU's size limit checked here, first).
+fn prepare<'a>(plan: &'a Plan, n: usize, o: &OptimizeOptions) -> anyhow::Result<Prepared<'a>> {
+    let pot = o.potential.build(n)?;
+    plan.prepare(pot, n).explained()
 }
 
 /// Where the points go: -o, its format, and the partial file beside it.
@@ -334,65 +311,29 @@ fn optimize_and_report(
     what: &str,
     o: &OptimizeOptions,
     target: &Target,
-    backend: Option<Box<dyn unisphere::backend::Backend>>,
+    plan: &Plan,
+    prepared: Option<Prepared>,
 ) -> anyhow::Result<()> {
     interrupt::install();
     check_size(start.len(), o)?;
     let pot = o.potential.build(start.len())?;
-    let tol = o.cutoff.cutoff_tol.unwrap_or(o.gtol / 10.0);
-    let resolved = cutoff::resolve(o.cutoff.cutoff, &pot, &start.to_flat(), tol).explained()?;
-    let mut cut = match &resolved {
-        Resolved::Cutoff {
-            rc_r0,
-            start: bound,
-        } => {
-            anyhow::ensure!(
-                matches!(o.backend.backend, BackendKind::Auto | BackendKind::Gpu),
-                "--cutoff runs on the CPU in f64 (cpu-f64-cutoff) or with --backend gpu \
-                 (gpu-cutoff); drop --backend {} or use --cutoff none",
-                o.backend.backend.name()
-            );
-            anyhow::ensure!(
-                !(o.hessian || o.escape),
-                "--hessian and --escape sum all pairs (O(N²)); use them with --cutoff none"
-            );
-            anyhow::ensure!(
-                !o.far_field,
-                "--far-field and --cutoff are two ways to a fast sum; use one"
-            );
-            Some((
-                CutoffBackend::with_rc_units(pot, *rc_r0, start.len()).explained()?,
-                *bound,
-                *rc_r0,
-            ))
-        }
-        Resolved::AllPairs { .. } => None,
+    let prepared = match prepared {
+        Some(p) => p,
+        None => prepare(plan, start.len(), o)?,
     };
-    // --backend gpu: the same cutoff on the GPU, finished in f64 on `cut`'s function.
-    let mut gpu_cut = match &cut {
-        Some((_, _, rc_r0)) if o.backend.backend == BackendKind::Gpu => {
-            Some(o.backend.gpu_cutoff(pot, *rc_r0, start.len())?)
-        }
-        _ => None,
-    };
-    let all_pairs_sum = cut.is_none();
-    let mut all_pairs;
-    let b: &mut dyn Backend = match (cut.as_mut(), gpu_cut.as_mut()) {
-        (_, Some(g)) => g,
-        (Some((c, _, _)), None) => c,
-        (None, None) if o.far_field => {
-            all_pairs = far_field_backend(&pot, start, o)?;
-            all_pairs.as_mut()
-        }
-        (None, None) => {
-            anyhow::ensure!(o.fmm_tol.is_none(), "--fmm-tol goes with --far-field");
-            all_pairs = match backend {
-                Some(b) => b,
-                None => build_backend(start.len(), o)?,
-            };
-            all_pairs.as_mut()
-        }
-    };
+    let mut ev = prepared.resolve(start, o.gtol).explained()?;
+    if let Sum::FarField { tol, start: m } = &ev.sum {
+        eprintln!(
+            "note: --far-field {}: measured at the start against exact sums at {} points: \
+             relative tangential-gradient error {:.1e}, energy {:.1e} (requested {tol:.0e})",
+            ev.name(),
+            m.k,
+            m.rel_tangential,
+            m.rel_energy
+        );
+    }
+    let all_pairs_sum = matches!(ev.sum, Sum::AllPairs { .. });
+    let b = ev.backend();
     // Ctrl-C ends an evaluation in progress, not only the run at its next step.
     b.set_stop(interrupt::flag());
     let n = start.len() as f64;
@@ -522,54 +463,25 @@ fn optimize_and_report(
             failed.push(format!("--trace {}: {e}", path.display()));
         }
     }
-    let name = b.name();
-    let mut summary = match &cut {
-        Some((c, bound, rc_r0)) => RunSummary::with_cutoff(
-            what,
-            start,
-            &pot,
-            o.method,
-            name,
-            (o.gtol, o.restarts),
-            &out,
-            &CutoffRun {
-                rc_r0: *rc_r0,
-                auto: o.cutoff.cutoff == Mode::Auto,
-                tol: (o.cutoff.cutoff == Mode::Auto).then_some(tol),
-                start: *bound,
-                neighbours: gpu_cut
-                    .as_ref()
-                    .map_or(c.list().neighbours(), |g| g.neighbours()),
-                list_builds: gpu_cut.as_ref().map_or(c.list().builds(), |g| g.sorts()),
-            },
-        ),
-        // After Ctrl-C the user wants the process to end: no O(N²) verification where it
-        // takes more than a moment (about 10⁸ pair terms).
-        None if interrupted && n * n > 2e8 => RunSummary::unverified(
-            what,
-            start,
-            &pot,
-            o.method,
-            name,
-            (o.gtol, o.restarts),
-            &out,
-        ),
-        None => RunSummary::new(
-            what,
-            start,
-            &pot,
-            o.method,
-            name,
-            (o.gtol, o.restarts),
-            &out,
-        ),
-    };
-    if let Resolved::AllPairs {
-        reason: Some(reason),
-    } = &resolved
-    {
+    let name = ev.name();
+    // After Ctrl-C the user wants the process to end: no O(N²) verification where it
+    // takes more than a moment.
+    let verified = plan::verify(&ev.sum, &pot, start, &out, interrupted);
+    let summary = RunSummary::new(&report::Run {
+        what,
+        start,
+        pot: &pot,
+        method: o.method,
+        backend: name,
+        gtol: o.gtol,
+        restarts: o.restarts,
+        out: &out,
+        sum: &ev.sum,
+        cutoff_stats: ev.cutoff_stats(),
+        verified: &verified,
+    });
+    if let Some(reason) = &summary.all_pairs_reason {
         eprintln!("note: --cutoff auto sums all pairs: {reason}");
-        summary.all_pairs_reason = Some(reason.clone());
     }
     if !to_stdout {
         if o.json {

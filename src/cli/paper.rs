@@ -48,8 +48,11 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
     }
     let plan = paper::plan(a.scale);
     let settings = Settings {
-        backend: a.backend,
-        gpu: gpu_options(None),
+        plan: unisphere::plan::Plan {
+            backend: a.backend,
+            gpu: gpu_options(None),
+            ..Default::default()
+        },
         ..Settings::default()
     };
     let jobs = a

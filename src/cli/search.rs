@@ -1,8 +1,6 @@
 //! `search`: global minima by basin hopping, and `search merge` of several searches' minima.
 
-use super::args::{
-    gpu_options, read_points, BackendArgs, CutoffArgs, Explain, LimitArgs, PotentialArgs,
-};
+use super::args::{read_points, BackendArgs, CutoffArgs, Explain, LimitArgs, PotentialArgs};
 use super::generate::Generator;
 use super::interrupt::{self, Interrupted};
 use anyhow::Context;
@@ -10,8 +8,7 @@ use clap::{Args, Subcommand};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
-use unisphere::backend::cutoff::{self, CutoffBackend, Resolved};
-use unisphere::backend::{self, Backend, BackendKind};
+use unisphere::backend::Backend;
 use unisphere::limits::{OPTIMIZE_BYTES_PER_POINT, READ_BYTES_PER_POINT};
 use unisphere::measure::{symmetry, voronoi};
 use unisphere::optimize::{self, Method};
@@ -290,32 +287,19 @@ fn search_and_report(
         }
         (b, ..) => b,
     };
-    let tol = o.cutoff.cutoff_tol.unwrap_or(o.gtol / 10.0);
-    let resolved = cutoff::resolve(o.cutoff.cutoff, &pot, &start.to_flat(), tol).explained()?;
-    let rc = match resolved {
-        Resolved::Cutoff { rc_r0, .. } => {
-            anyhow::ensure!(
-                matches!(o.backend.backend, BackendKind::Auto),
-                "search --cutoff runs on the CPU in f64 (cpu-f64-cutoff); drop --backend {} or \
-                 use --cutoff none",
-                o.backend.backend.name()
-            );
-            Some(rc_r0)
-        }
-        Resolved::AllPairs { .. } => None,
-    };
-    // The first backend is opened here, so a GPU that cannot hold N fails before the search.
-    let name = match rc {
-        Some(r) => CutoffBackend::with_rc_units(pot, r, n).explained()?.name(),
-        None => o.backend.build_for(pot, n)?.name(),
-    };
-    let gpu_opts = gpu_options(o.backend.adapter.adapter.as_deref());
-    let kind = o.backend.backend;
+    // The first evaluator is resolved here, so a GPU that cannot hold N fails before the
+    // search; every walker builds its own on the same sum.
+    let plan = o.backend.plan(&o.cutoff);
+    let first = plan
+        .prepare(pot, n)
+        .explained()?
+        .resolve(start, o.gtol)
+        .explained()?;
+    let name = first.name();
+    let sum = first.sum.clone();
+    drop(first);
     let factory = move || -> unisphere::Result<Box<dyn Backend>> {
-        Ok(match rc {
-            Some(r) => Box::new(CutoffBackend::with_rc_units(pot, r, n)?),
-            None => backend::make_with(kind, pot, &gpu_opts)?,
-        })
+        Ok(plan.build(&sum, pot, n)?.into_backend())
     };
     let jobs = o
         .jobs

@@ -1,6 +1,6 @@
 //! `sweep`: a grid of optimizations and measures into one table; `sweep merge`.
 
-use super::args::{explain, gpu_options};
+use super::args::explain;
 use super::interrupt::{self, Interrupted};
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
@@ -409,22 +409,20 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         })?;
     }
     anyhow::ensure!(
-        g.cutoff.cutoff == unisphere::backend::cutoff::Mode::None || g.backend == BackendKind::Auto,
-        "--cutoff runs on the CPU in f64 (cpu-f64-cutoff) in a sweep; drop --backend {} or use \
-         --cutoff none",
+        g.cutoff.cutoff == unisphere::backend::cutoff::Mode::None
+            || matches!(g.backend, BackendKind::Auto | BackendKind::Gpu),
+        "--cutoff runs on the CPU in f64 (cpu-f64-cutoff) or with --backend gpu (gpu-cutoff); \
+         drop --backend {} or use --cutoff none",
         g.backend.name()
     );
     let settings = Settings {
-        backend: g.backend,
-        gpu: gpu_options(g.adapter.as_deref()),
+        plan: crate::cli::args::plan(g.backend, g.adapter.as_deref(), &g.cutoff),
         options: Options {
             gtol: g.gtol,
             max_steps: g.max_steps,
             ..Options::default()
         },
         nu: g.nu,
-        cutoff: g.cutoff.cutoff,
-        cutoff_tol: g.cutoff.cutoff_tol,
     };
     let (mut appender, existing) = Appender::open(&output)?;
     // Rows made with other settings: a refusal that names them, or (--rerun-stale) a

@@ -343,10 +343,13 @@ fn optimize_with(
     settings: &Settings,
 ) -> Result<PointSet> {
     let pot = Potential::new(kind, alpha, None, set.len()).map_err(crate::error::Error::from)?;
-    let mut b = crate::backend::make_with(settings.backend, pot, &settings.gpu)?;
+    let mut ev = settings
+        .plan
+        .prepare(pot, set.len())?
+        .resolve(set, settings.options.gtol)?;
     let out = optimize::optimize(
         set,
-        b.as_mut(),
+        ev.backend(),
         &Options {
             ..settings.options.clone()
         },

@@ -7,12 +7,12 @@
 //! same bits whether its case ran alone or beside others.
 
 use super::perturb::perturb;
-use crate::backend::cutoff::{self, CutoffBackend};
-use crate::backend::{self, gpu::GpuOptions, BackendKind};
+use crate::backend::cutoff;
 use crate::error::{Error, Result};
 use crate::generate;
-use crate::measure::{self, distances, energy::energy_and_min_distance};
+use crate::measure::{self, distances};
 use crate::optimize::{self, Method, Observer, Options};
+use crate::plan::{self, Plan};
 use crate::potential::{Kind, Potential};
 use crate::PointSet;
 
@@ -357,29 +357,25 @@ impl Row {
 /// How every case of a sweep is run.
 #[derive(Clone, Debug)]
 pub struct Settings {
-    pub backend: BackendKind,
-    pub gpu: GpuOptions,
+    /// What evaluates each case, resolved per case at its start by the plan layer; with a
+    /// cutoff the energies are cutoff energies with the continuum tail, within the bound
+    /// `auto` meets (its tolerance defaults to gtol/10).
+    pub plan: Plan,
     /// Method and seed come from the case; gtol, max_steps, polish from here.
     pub options: Options,
     /// ν of the separation ratio R.
     pub nu: usize,
-    /// Pairs within rc only (resolved per case at its start); energies then are cutoff
-    /// energies with the continuum tail, within the bound `--cutoff auto` meets.
-    pub cutoff: cutoff::Mode,
-    /// The tolerance `auto` meets on the relative tangential gradient (default gtol/10).
-    pub cutoff_tol: Option<f64>,
 }
 
 impl Settings {
     /// The cutoff as a row records it: `none`, `auto:TOL` (the tolerance auto meets) or
     /// rc/r0.
     pub fn cutoff_label(&self) -> String {
-        match self.cutoff {
+        match self.plan.cutoff {
             cutoff::Mode::None => "none".into(),
-            cutoff::Mode::Auto => format!(
-                "auto:{}",
-                self.cutoff_tol.unwrap_or(self.options.gtol / 10.0)
-            ),
+            cutoff::Mode::Auto => {
+                format!("auto:{}", self.plan.cutoff_tol_or(self.options.gtol / 10.0))
+            }
             cutoff::Mode::Rc(rc) => rc.to_string(),
         }
     }
@@ -410,12 +406,9 @@ impl Settings {
 impl Default for Settings {
     fn default() -> Self {
         Settings {
-            backend: BackendKind::Auto,
-            gpu: GpuOptions::default(),
+            plan: Plan::default(),
             options: Options::default(),
             nu: 100,
-            cutoff: cutoff::Mode::None,
-            cutoff_tol: None,
         }
     }
 }
@@ -450,40 +443,25 @@ fn potential(case: &Case, n: usize) -> Result<Potential> {
     Ok(Potential::new(case.potential, alpha, None, n)?)
 }
 
-/// Optimizes `set` as the case says; None when `stop` asked to stop.
+/// Optimizes `set` as the case says, on the evaluator the plan resolves at `set`; None
+/// when `stop` asked to stop.
 fn minimize(
     set: &PointSet,
     case: &Case,
     settings: &Settings,
     stop: &dyn Observer,
-) -> Result<Option<(optimize::Outcome, Option<f64>)>> {
+) -> Result<Option<(optimize::Outcome, plan::Sum)>> {
     let pot = potential(case, set.len())?;
-    let rc = rc_of(&pot, set, settings)?;
-    let mut backend: Box<dyn backend::Backend> = match rc {
-        Some(rc) => Box::new(CutoffBackend::new(pot, rc, cutoff::DEFAULT_SKIN * pot.r0)?),
-        None => backend::make_with(settings.backend, pot, &settings.gpu)?,
-    };
+    let mut ev = settings
+        .plan
+        .prepare(pot, set.len())?
+        .resolve(set, settings.options.gtol)?;
     let opts = Options {
         method: case.method,
         ..settings.options.clone()
     };
-    let out = optimize::optimize_observed(set, backend.as_mut(), &opts, &mut Stop(stop))?;
-    Ok((out.reason != optimize::StopReason::Interrupted).then_some((out, rc)))
-}
-
-/// The cutoff chord of a case from its start, or None for all pairs.
-fn rc_of(pot: &Potential, start: &PointSet, settings: &Settings) -> Result<Option<f64>> {
-    if let cutoff::Mode::Rc(rc_r0) = settings.cutoff {
-        // Given: no bound to evaluate (a row does not report one); the backend checks it.
-        return Ok(Some(rc_r0 * pot.r0));
-    }
-    let tol = settings.cutoff_tol.unwrap_or(settings.options.gtol / 10.0);
-    Ok(
-        match cutoff::resolve(settings.cutoff, pot, &start.to_flat(), tol)? {
-            cutoff::Resolved::Cutoff { rc_r0, .. } => Some(rc_r0 * pot.r0),
-            cutoff::Resolved::AllPairs { .. } => None,
-        },
-    )
+    let out = optimize::optimize_observed(set, ev.backend(), &opts, &mut Stop(stop))?;
+    Ok((out.reason != optimize::StopReason::Interrupted).then_some((out, ev.sum)))
 }
 
 /// Passes only the stop request of a shared observer (a sweep's cases run in parallel).
@@ -510,7 +488,7 @@ pub fn run_case(case: &Case, settings: &Settings, stop: &dyn Observer) -> CaseRe
         });
     }
     let pot = potential(case, n)?;
-    let Some((out, rc)) = minimize(&start, case, settings, stop)? else {
+    let Some((out, sum)) = minimize(&start, case, settings, stop)? else {
         return Ok(None);
     };
     let backend_name = out
@@ -519,13 +497,7 @@ pub fn run_case(case: &Case, settings: &Settings, stop: &dyn Observer) -> CaseRe
         .map(|p| p.backend.clone())
         .unwrap_or_default();
     let seconds = clock.elapsed().as_secs_f64();
-    let energy = match rc {
-        Some(rc) => {
-            let x = out.points.to_flat();
-            cutoff::eval_direct(&pot, rc, &x, &mut vec![0.0; x.len()])
-        }
-        None => energy_and_min_distance(&pot, &out.points.points).0,
-    };
+    let energy = plan::energy(&sum, &pot, &out.points);
     let report = measure::measure(
         &out.points,
         &measure::Options {

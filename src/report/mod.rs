@@ -7,7 +7,7 @@ pub mod plot;
 mod summary;
 mod table;
 
-pub use summary::{CutoffRun, CutoffSummary, RunSummary};
+pub use summary::{CutoffSummary, FarFieldSummary, Run, RunSummary};
 pub use table::{key_values, Table};
 
 /// Pretty JSON of any report (the `--json` output of every command).

@@ -1,9 +1,11 @@
-//! The summary of one optimization (`optimize`, `run`), verified in f64.
+//! The summary of one optimization (`optimize`, `run`), verified in f64 by
+//! [`plan::verify`](crate::plan::verify) before it reaches here: a report prints, it does not
+//! compute.
 
-use crate::backend::cutoff::{self, Bound};
-use crate::measure::energy::energy_and_min_distance;
+use crate::backend::cutoff::Bound;
 use crate::optimize::hessian::HessianReport;
 use crate::optimize::{Method, Outcome, Phase, StopReason};
+use crate::plan::{Sum, Verified};
 use crate::points::PointSet;
 use crate::potential::{Kind, Potential};
 
@@ -38,12 +40,15 @@ pub struct RunSummary {
     pub hessian: Option<HessianReport>,
     /// Saddles escaped from (with --escape).
     pub escapes: usize,
-    /// The cutoff (--cutoff): rc, neighbours and error bounds; absent for all pairs.
+    /// The cutoff: rc, neighbours and error bounds; absent for all pairs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cutoff: Option<CutoffSummary>,
-    /// Why all pairs were summed where --cutoff auto was asked for.
+    /// Why all pairs were summed where a cutoff (auto) was asked for.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub all_pairs_reason: Option<String>,
+    /// The far-field sum's tolerance and measured error; absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub far_field: Option<FarFieldSummary>,
     /// Whether `energy` was recomputed in f64 (false: the backend's, after an interrupt).
     pub verified: bool,
 }
@@ -74,106 +79,82 @@ pub struct CutoffSummary {
     pub grad_all_pairs_max: f64,
 }
 
-/// What the summary needs from a cutoff run.
-pub struct CutoffRun {
-    pub rc_r0: f64,
-    pub auto: bool,
-    pub tol: Option<f64>,
-    pub start: Bound,
-    pub neighbours: f64,
-    pub list_builds: usize,
+/// A far-field run's tolerance and the error measured at its start.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FarFieldSummary {
+    /// The requested relative tangential-gradient error.
+    pub tol: f64,
+    /// Measured at the start against exact sums at `start.k` points.
+    pub start: crate::backend::farfield::Sampled,
+}
+
+/// What a run summary is made of: the run, the evaluator's record, and the f64
+/// verification ([`verify`](crate::plan::verify)), all computed before; the summary only assembles them.
+pub struct Run<'a> {
+    /// The start, in words ("lp(4,4)", a file name).
+    pub what: &'a str,
+    pub start: &'a PointSet,
+    pub pot: &'a Potential,
+    pub method: Method,
+    /// The backend's name, as it says it.
+    pub backend: String,
+    pub gtol: f64,
+    pub restarts: usize,
+    pub out: &'a Outcome,
+    pub sum: &'a Sum,
+    /// A cutoff sum's neighbours per point and list builds ([`Evaluator::cutoff_stats`](crate::plan::Evaluator::cutoff_stats)).
+    pub cutoff_stats: Option<(f64, usize)>,
+    pub verified: &'a Verified,
 }
 
 impl RunSummary {
-    /// Verifies `out` in f64 against `pot` (the start energy too); `seconds` covers the
-    /// optimization and this verification.
-    pub fn new(
-        what: &str,
-        start: &PointSet,
-        pot: &Potential,
-        method: Method,
-        backend: String,
-        (gtol, restarts): (f64, usize),
-        out: &Outcome,
-    ) -> RunSummary {
-        let clock = std::time::Instant::now();
-        let (energy_start, _) = energy_and_min_distance(pot, &start.points);
-        let (energy, min_distance) = energy_and_min_distance(pot, &out.points.points);
-        let mut s = RunSummary::new_parts(what, start, pot, method, backend, (gtol, restarts), out);
-        s.energy = energy;
-        s.energy_start = energy_start;
-        s.min_distance = min_distance;
-        s.seconds = out.seconds + clock.elapsed().as_secs_f64();
-        s
-    }
-
-    /// As [`new`](Self::new) for a cutoff run: the energies are cutoff energies with the
-    /// continuum tail (O(N·k), no all-pairs sum), the bound is evaluated again at the result,
-    /// and the minimum distance comes from the cell-grid search. (The arguments of `new`
-    /// plus the cutoff run.)
-    #[allow(clippy::too_many_arguments)]
-    pub fn with_cutoff(
-        what: &str,
-        start: &PointSet,
-        pot: &Potential,
-        method: Method,
-        backend: String,
-        (gtol, restarts): (f64, usize),
-        out: &Outcome,
-        c: &CutoffRun,
-    ) -> RunSummary {
-        let clock = std::time::Instant::now();
-        let n = start.len();
-        let rc = c.rc_r0 * pot.r0;
-        let energy_of = |set: &PointSet| {
-            let x = set.to_flat();
-            let mut g = vec![0.0; x.len()];
-            cutoff::eval_direct(pot, rc, &x, &mut g)
-        };
-        let energy_start = energy_of(start);
-        let energy = energy_of(&out.points);
-        let end = cutoff::bound(pot, rc, &out.points.to_flat());
-        let min_distance = crate::measure::distances::smallest_pairs(&out.points.points, 1)
-            .first()
-            .map_or(f64::NAN, |p| p.0);
-        let (te, _) = crate::potential::Cutoff::new(rc).tail_integrals(pot);
-        let nf = n as f64;
-        let mut s = RunSummary::new_parts(what, start, pot, method, backend, (gtol, restarts), out);
-        s.energy = energy;
-        s.energy_start = energy_start;
-        s.min_distance = min_distance;
-        s.cutoff = Some(CutoffSummary {
-            rc_r0: c.rc_r0,
-            rc,
-            auto: c.auto,
-            tol: c.tol,
-            neighbours: c.neighbours,
-            list_builds: c.list_builds,
-            energy_tail: 0.25 * nf * (nf - 1.0) * te,
-            start: c.start,
-            end,
-            grad_all_pairs_max: out.grad + end.rel_tangential,
-        });
-        s.seconds = out.seconds + clock.elapsed().as_secs_f64();
-        s
-    }
-
-    /// Without the f64 verification (two O(N²) sums, seconds to minutes at large N): for a
-    /// run that was interrupted, whose user wants the process to end now. `energy` is the
-    /// backend's own, the start energy and the minimum distance are NaN, and
-    /// [`verified`](Self::verified) is false so the table says so.
-    pub fn unverified(
-        what: &str,
-        start: &PointSet,
-        pot: &Potential,
-        method: Method,
-        backend: String,
-        (gtol, restarts): (f64, usize),
-        out: &Outcome,
-    ) -> RunSummary {
-        let mut s = RunSummary::new_parts(what, start, pot, method, backend, (gtol, restarts), out);
-        s.energy = out.energy;
-        s.verified = false;
+    pub fn new(r: &Run) -> RunSummary {
+        let v = r.verified;
+        let mut s = RunSummary::new_parts(
+            r.what,
+            r.start,
+            r.pot,
+            r.method,
+            r.backend.clone(),
+            (r.gtol, r.restarts),
+            r.out,
+        );
+        s.energy = v.energy;
+        s.energy_start = v.energy_start;
+        s.min_distance = v.min_distance;
+        s.verified = v.verified;
+        s.seconds = r.out.seconds + v.seconds;
+        match r.sum {
+            Sum::AllPairs { reason } => s.all_pairs_reason = reason.clone(),
+            Sum::Cutoff {
+                rc_r0,
+                auto,
+                tol,
+                start,
+                ..
+            } => {
+                let (neighbours, list_builds) = r.cutoff_stats.unwrap_or((f64::NAN, 0));
+                let (end, energy_tail) = v.cutoff_end.unwrap_or((*start, f64::NAN));
+                s.cutoff = Some(CutoffSummary {
+                    rc_r0: *rc_r0,
+                    rc: rc_r0 * r.pot.r0,
+                    auto: *auto,
+                    tol: *tol,
+                    neighbours,
+                    list_builds,
+                    energy_tail,
+                    start: *start,
+                    end,
+                    grad_all_pairs_max: r.out.grad + end.rel_tangential,
+                });
+            }
+            Sum::FarField { tol, start } => {
+                s.far_field = Some(FarFieldSummary {
+                    tol: *tol,
+                    start: *start,
+                })
+            }
+        }
         s
     }
 
@@ -211,6 +192,7 @@ impl RunSummary {
             escapes: out.escapes,
             cutoff: None,
             all_pairs_reason: None,
+            far_field: None,
             verified: true,
         }
     }
@@ -277,6 +259,16 @@ impl RunSummary {
                 ),
             ));
             rows.push(("  energy tail", format!("{:.6e} (added)", c.energy_tail)));
+        }
+        if let Some(f) = &self.far_field {
+            rows.push((
+                "far field",
+                format!(
+                    "tol {:.0e}; measured at the start at {} points: rel. tangential gradient \
+                     error {:.1e}, energy {:.1e}",
+                    f.tol, f.start.k, f.start.rel_tangential, f.start.rel_energy
+                ),
+            ));
         }
         if let Some(r) = &self.all_pairs_reason {
             rows.push(("cutoff", format!("none: all pairs ({r})")));
