@@ -477,6 +477,22 @@ fn scripted_drag_changes_the_screenshot() {
         x.iter().zip(y).filter(|(p, q)| p != q).count() as f64 / x.len() as f64
     };
     assert_eq!(differ(&pa, &pb), 0.0, "the same view twice differs");
+    // Nothing reaches past the silhouette (the disc of radius 360/2 − 1 px): dots at the limb
+    // are squeezed as discs on the sphere, and clipped to its disc. (They used to stick out
+    // by up to half a dot, 2.5 px here.)
+    let rad = 360.0 / 2.0 - 1.0;
+    let outside = pa
+        .iter()
+        .enumerate()
+        .filter(|(i, c)| {
+            let (x, y) = ((i % 360) as f64 + 0.5, (i / 360) as f64 + 0.5);
+            ((x - 180.0).powi(2) + (y - 180.0).powi(2)).sqrt() > rad + 1.0 && **c != [255, 255, 255]
+        })
+        .count();
+    assert_eq!(
+        outside, 0,
+        "{outside} pixels drawn outside the sphere's silhouette"
+    );
     let d = differ(&pa, &pc);
     assert!(d > 0.1, "the drag changed {d} of the pixels");
     std::fs::copy(
@@ -562,5 +578,146 @@ fn n_1e5_with_cells_loads_within_the_stated_time() {
         load < LOAD_LIMIT_MS,
         "N = {} loaded in {load} ms",
         set.len()
+    );
+}
+
+/// Camera coordinates (right, up, towards the viewer) of the page's first view.
+fn camera(p: DVec3) -> DVec3 {
+    let v = VIEW.normalize();
+    let reference = if v.z.abs() < 0.9 { DVec3::Z } else { DVec3::Y };
+    let right = reference.cross(v).normalize();
+    let up = v.cross(right);
+    DVec3::new(p.dot(right), p.dot(up), p.dot(v))
+}
+
+/// Large N, as a user first sees it: above `--points-up-to` (default 50 000) the points start
+/// off, and where cells are under 4 px across (here N = 60 000 on a 300 px canvas: 2.2 px,
+/// what 10⁶ is on the default 640 px one) each defect is drawn as a mark in its colour on
+/// a plainly shaded sphere. Only defect cells are embedded (`--cells-up-to` below N), as at
+/// 10⁶. Before, the dots painted the disc black and no defect could be seen. Checked against
+/// the defects' own projections: (a) nearly every defect on the front half has a defect
+/// colour within a pixel of where it projects, (b) away from the defects the sphere is a
+/// light grey, never dark; and the page's hover lookup agrees with brute force.
+#[test]
+fn large_n_shows_the_defects_by_default() {
+    let Some(chrome) = chromium() else { return };
+    let t = Instant::now();
+    let dir = tempfile::tempdir().unwrap();
+    let set = generate::fibonacci(60_000).unwrap();
+    let input = write_npy(&set, dir.path(), "fib.npy");
+    let (page, _) = view_cli(dir.path(), &[&input], &["--cells-up-to", "20000"]);
+    let vor = voronoi(&set.points).unwrap();
+    let size = 300u32;
+    let shot = dir.path().join("large.png");
+    let (r, run) = {
+        let _guard = browser_lock();
+        let run = screenshot(chrome, &page, "bare", size, &shot);
+        let console = console_lines(&run.stderr);
+        assert!(console.is_empty(), "console messages: {console:#?}");
+        selftest(chrome, &page, 30_000)
+    };
+    assert_clean(&r, &run);
+    assert_eq!(r["state"]["points"], false, "points start off above 50 000");
+    assert_eq!(r["state"]["tiny"][0], true, "the cells count as too small");
+    assert!(r["note"].as_str().unwrap().contains("points start off"));
+    assert!(r["hint"].as_str().unwrap().contains("drawn as a mark"));
+    let pick = &r["panels"][0]["pick"];
+    assert_eq!(
+        pick["agree"], pick["queries"],
+        "hover lookup vs brute force: {pick}"
+    );
+
+    let (w, h, px) = decode_png(&shot);
+    assert_eq!((w, h), (size, size));
+    // The page's disc: radius min(W, H)/2 − 1 device pixels, centred; marks lifted by 1.004.
+    let rad = size as f64 / 2.0 - 1.0;
+    let centre = size as f64 / 2.0;
+    let defect_colours: Vec<[u8; 3]> = vor
+        .counts
+        .keys()
+        .filter(|&&k| k != 6)
+        .map(|&k| neighbour_colour(k))
+        .collect();
+    // A defect colour under the page's shading (0.8 + 0.2 cos θ, θ from the view axis).
+    let is_defect = |c: [u8; 3]| {
+        defect_colours.iter().any(|d| {
+            (80..=100).any(|s| {
+                (0..3).all(|k| (c[k] as f64 - d[k] as f64 * s as f64 / 100.0).abs() <= 4.0)
+            })
+        })
+    };
+    let mut projected = Vec::new();
+    let (mut front, mut found) = (0usize, 0usize);
+    for &i in &vor.defects {
+        let c = camera(set.points[i]);
+        if c.z <= 0.0 {
+            continue;
+        }
+        let (x, y) = (centre + 1.004 * c.x * rad, centre - 1.004 * c.y * rad);
+        projected.push((x, y));
+        if c.z < 0.5 {
+            continue; // squeezed towards the limb
+        }
+        front += 1;
+        let (xi, yi) = (x.floor() as i64, y.floor() as i64);
+        let hit = (-1..=1).any(|dy| {
+            (-1..=1).any(|dx| {
+                let (xx, yy) = (xi + dx, yi + dy);
+                xx >= 0
+                    && yy >= 0
+                    && xx < size as i64
+                    && yy < size as i64
+                    && is_defect(px[(yy as u32 * size + xx as u32) as usize])
+            })
+        });
+        found += hit as usize;
+    }
+    // Pixels far from every defect, inside the disc: the bare shaded sphere.
+    let (mut far, mut plain, mut dark, mut defect_px) = (0usize, 0usize, 0usize, 0usize);
+    for y in 0..size {
+        for x in 0..size {
+            let c = px[(y * size + x) as usize];
+            let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+            let rr = ((fx - centre).powi(2) + (fy - centre).powi(2)).sqrt();
+            if rr > rad - 2.0 {
+                continue;
+            }
+            defect_px += is_defect(c) as usize;
+            if c.iter().all(|&v| v < 100) {
+                dark += 1;
+            }
+            let near = projected
+                .iter()
+                .any(|&(px_, py_)| (px_ - fx).powi(2) + (py_ - fy).powi(2) < 16.0);
+            if near {
+                continue;
+            }
+            far += 1;
+            let grey = c.iter().max().unwrap() - c.iter().min().unwrap() <= 12;
+            plain += (grey && c.iter().all(|&v| v >= 170)) as usize;
+        }
+    }
+    std::fs::copy(
+        &shot,
+        std::env::temp_dir().join("unisphere-view-large-n.png"),
+    )
+    .ok();
+    eprintln!(
+        "N = {}: {} defects, {front} on the front half: {found} show their colour; \
+         {defect_px} defect-coloured pixels; {plain} of {far} pixels away from defects plain, \
+         {dark} dark; hover lookup {pick}; whole test {:.1} s",
+        set.len(),
+        vor.defects.len(),
+        t.elapsed().as_secs_f64()
+    );
+    assert!(front > 50, "the view shows defects ({front})");
+    assert!(
+        found as f64 >= 0.95 * front as f64,
+        "only {found} of {front} front defects show a defect colour"
+    );
+    assert_eq!(dark, 0, "dark pixels on the sphere: the points cover it");
+    assert!(
+        plain as f64 > 0.99 * far as f64,
+        "away from defects only {plain} of {far} pixels are the plain sphere"
     );
 }

@@ -1,7 +1,7 @@
 // unisphere viewer: draws what the library computed (points, exact Voronoi cells, per-point
 // values) with plain WebGL2. No network, no libraries. URL fragment options (for tests and
 // links): #selftest, bare, flat, view=x,y,z, colour=degree|energy|spacing, points=0|1,
-// cells=0|1, edges=0|1, defects=0|1, drag=dx,dy (a scripted drag in CSS pixels).
+// cells=0|1, edges=0|1, defects=0|1, zoom=z, drag=dx,dy (a scripted drag in CSS pixels).
 (function () {
   'use strict';
   var T0 = performance.now();
@@ -19,17 +19,26 @@
   var flag = function (name, dflt) { return name in opts ? opts[name] !== '0' : dflt; };
   if (flag('bare', false)) document.body.classList.add('usv-bare');
 
+  // Large N: a million dots at a few pixels each cover the sphere in black, so above
+  // meta.points_up_to the points start off (the toggle brings them back) and the sphere shows
+  // its cells, the defects drawn as marks wherever cells are too small to see (MARK_BELOW_PX).
+  var maxN = Math.max.apply(null, meta.panels.map(function (pm) { return pm.n; }));
+  var pointsUpTo = meta.points_up_to || Infinity;
   var state = {
-    points: flag('points', true),
+    points: flag('points', maxN <= pointsUpTo),
     cells: flag('cells', true),
     defects: flag('defects', false),
     edges: flag('edges', true),
     colour: opts.colour || opts.color || meta.colour,
     flat: flag('flat', false),
-    zoom: 1,
+    zoom: Number(opts.zoom) || 1,
     rot: null,
   };
   var BORDER = [70, 70, 70];
+  // Below this mean spacing (CSS pixels) cells cannot be told apart: their edges would turn the
+  // sphere grey, so they are left out, and each defect (k ≠ 6) is drawn as a round mark of
+  // at least MARK_PX across in its cell's colour. Zooming in brings the cells back.
+  var MARK_BELOW_PX = 4, MARK_PX = 3;
   var BACKGROUND = [232, 234, 238];
 
   // ---- the first view: the same basis as `plot voronoi` (right = ref × view, up = view × right)
@@ -87,20 +96,33 @@
   var VS = '#version 300 es\n' +
     'in vec3 aPos; in vec4 aCol;\n' +
     'uniform mat3 uRot; uniform vec2 uScale; uniform float uFlat; uniform float uLift; uniform float uSize; uniform float uFront;\n' +
-    'out vec3 vCol;\n' +
+    'out vec4 vCol; out vec3 vCam;\n' +
     'void main() {\n' +
     '  vec3 c = uRot * (aPos * uLift);\n' +
+    '  vCam = c / max(length(c), 1e-6);\n' +
     '  gl_Position = vec4(c.x * uScale.x, c.y * uScale.y, -0.4 * c.z, 1.0);\n' +
-    // Points behind the limb would stick out of the silhouette: drop them.
+    // Points behind the limb would show through the silhouette: drop them.
     '  if (uFront > 0.5 && c.z < 0.0) gl_Position = vec4(2.0, 2.0, 2.0, 1.0);\n' +
     '  gl_PointSize = uSize;\n' +
-    '  float shade = mix(0.8 + 0.2 * clamp(c.z / max(length(c), 1e-6), 0.0, 1.0), 1.0, uFlat);\n' +
-    '  vCol = aCol.rgb * shade;\n' +
+    '  float shade = mix(0.8 + 0.2 * clamp(vCam.z, 0.0, 1.0), 1.0, uFlat);\n' +
+    '  vCol = vec4(aCol.rgb * shade, aCol.a);\n' +
     '}\n';
-  var FS = '#version 300 es\nprecision highp float;\nin vec3 vCol; out vec4 outColour; uniform float uFront;\n' +
+  // A point is a small disc lying on the sphere: seen from the front it is round, towards the
+  // limb it is squeezed along the radial direction by cos(angle) = vCam.z, so it never
+  // reaches past the silhouette; fragments outside the sphere's disc (uDisc: centre and radius
+  // in window pixels) are dropped as well.
+  var FS = '#version 300 es\nprecision highp float;\nin vec4 vCol; in vec3 vCam; out vec4 outColour;\n' +
+    'uniform float uFront; uniform vec3 uDisc;\n' +
     'void main() {\n' +
-    '  if (uFront > 0.5 && length(gl_PointCoord - vec2(0.5)) > 0.5) discard;\n' +
-    '  outColour = vec4(vCol, 1.0);\n' +
+    '  if (uFront > 0.5) {\n' +
+    '    vec2 d = vec2(gl_PointCoord.x - 0.5, 0.5 - gl_PointCoord.y);\n' +
+    '    float rl = length(vCam.xy);\n' +
+    '    vec2 e = rl > 1e-6 ? vCam.xy / rl : vec2(1.0, 0.0);\n' +
+    '    float a = dot(d, e) / max(vCam.z, 0.05), b = dot(d, vec2(-e.y, e.x));\n' +
+    '    if (a * a + b * b > 0.25) discard;\n' +
+    '    if (length(gl_FragCoord.xy - uDisc.xy) > uDisc.z) discard;\n' +
+    '  }\n' +
+    '  outColour = vCol;\n' +
     '}\n';
 
   function compile(gl, type, src) {
@@ -140,6 +162,11 @@
   }
   var SPHERE = icosphere(4);
 
+  function dist2(A, i, B, j) {
+    var dx = A[i] - B[j], dy = A[i + 1] - B[j + 1], dz = A[i + 2] - B[j + 2];
+    return dx * dx + dy * dy + dz * dz;
+  }
+
   // Cells as fans (point, corner k, corner k+1): exact corners, flat triangles. Defect cells
   // come first, so "defects only" draws a prefix.
   function buildCells(p) {
@@ -159,15 +186,13 @@
         pos[9 * t + 6] = V[b]; pos[9 * t + 7] = V[b + 1]; pos[9 * t + 8] = V[b + 2];
         edges[6 * t] = V[a]; edges[6 * t + 1] = V[a + 1]; edges[6 * t + 2] = V[a + 2];
         edges[6 * t + 3] = V[b]; edges[6 * t + 4] = V[b + 1]; edges[6 * t + 5] = V[b + 2];
-        // How deep the flat triangle dips below the sphere (for the background sphere).
-        var ux = V[a] - P[3 * i], uy = V[a + 1] - P[3 * i + 1], uz = V[a + 2] - P[3 * i + 2];
-        var vx = V[b] - P[3 * i], vy = V[b + 1] - P[3 * i + 1], vz = V[b + 2] - P[3 * i + 2];
-        var nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
-        var nl = Math.hypot(nx, ny, nz);
-        if (nl > 1e-12) {
-          var h = Math.abs(nx * P[3 * i] + ny * P[3 * i + 1] + nz * P[3 * i + 2]) / nl;
-          if (h < minPlane) minPlane = h;
-        }
+        // How deep the flat triangle dips below the sphere (for the background sphere): with
+        // unit corners v_k, |Σ w_k v_k|² = 1 − Σ_{k<l} w_k w_l |v_k − v_l|² ≥ 1 − L²/3, L the
+        // longest side. (A bound through the triangle's plane breaks on near-degenerate
+        // slivers, whose rounded normal points anywhere.)
+        var L2 = Math.max(dist2(P, 3 * i, V, a), dist2(P, 3 * i, V, b), dist2(V, a, V, b));
+        var h = Math.sqrt(Math.max(0, 1 - L2 / 3));
+        if (h < minPlane) minPlane = h;
         owner[t++] = i;
       }
     }
@@ -205,7 +230,7 @@
     p.aPos = gl.getAttribLocation(prog, 'aPos');
     p.aCol = gl.getAttribLocation(prog, 'aCol');
     p.u = {};
-    ['uRot', 'uScale', 'uFlat', 'uLift', 'uSize', 'uFront'].forEach(function (n) { p.u[n] = gl.getUniformLocation(prog, n); });
+    ['uRot', 'uScale', 'uFlat', 'uLift', 'uSize', 'uFront', 'uDisc'].forEach(function (n) { p.u[n] = gl.getUniformLocation(prog, n); });
     var geo = buildCells(p);
     var buffer = function (data) {
       var b = gl.createBuffer();
@@ -227,6 +252,7 @@
     for (i = 0; i < p.n; i++) pp.set(p.pos.subarray(3 * order[i], 3 * order[i] + 3), 3 * i);
     p.pointPos = buffer(pp);
     p.pointCol = gl.createBuffer();
+    buildGrid(p);
     recolour(p);
   }
 
@@ -346,7 +372,7 @@
         gl.disableVertexAttribArray(p.aCol);
       }
     };
-    var constColour = function (c) { gl.vertexAttrib4f(p.aCol, c[0] / 255, c[1] / 255, c[2] / 255, 1); };
+    var constColour = function (c, a) { gl.vertexAttrib4f(p.aCol, c[0] / 255, c[1] / 255, c[2] / 255, a === undefined ? 1 : a); };
     var allCells = p.meta.cells === 'all';
     var cellCount = !state.cells ? 0 : (state.defects || !allCells ? p.defectTris : p.cellTris);
     // A plain sphere under whatever the cells leave uncovered.
@@ -356,39 +382,65 @@
       constColour(BACKGROUND);
       gl.drawArrays(gl.TRIANGLES, 0, SPHERE.length / 3);
     }
+    var dpr = window.devicePixelRatio || 1;
+    var spacingPx = Math.sqrt(4 * Math.PI / p.n) * r;
+    p.tiny = spacingPx < MARK_BELOW_PX * dpr;
     if (cellCount > 0) {
       gl.uniform1f(p.u.uLift, 1);
       attr(p.cellPos, p.cellCol);
       gl.drawArrays(gl.TRIANGLES, 0, 3 * cellCount);
-      if (state.edges) {
+      if (state.edges && !p.tiny) {
         gl.uniform1f(p.u.uLift, 1.0008);
         attr(p.edgePos, null);
         constColour(BORDER);
         gl.drawArrays(gl.LINES, 0, 2 * cellCount);
       }
     }
+    gl.uniform3f(p.u.uDisc, W / 2, H / 2, r + 0.5);
     if (state.points) {
-      var dpr = window.devicePixelRatio || 1;
-      var spacingPx = Math.sqrt(4 * Math.PI / p.n) * r;
       gl.uniform1f(p.u.uLift, 1.003);
       var count = state.defects ? p.defectPoints : p.n;
       if (cellCount > 0) {
         // On cells: small dark dots (the cell already shows the colour).
         gl.uniform1f(p.u.uSize, Math.max(1.5 * dpr, Math.min(5 * dpr, 0.18 * spacingPx)));
         attr(p.pointPos, null);
-        constColour([30, 30, 30]);
+        // Where the dots touch each other, opaque ones would paint the sphere black: there
+        // they are translucent, so their density reads as a grey texture.
+        constColour([30, 30, 30], p.tiny ? 0.3 : 1);
       } else {
         gl.uniform1f(p.u.uSize, Math.max(1.5 * dpr, Math.min(8 * dpr, 0.8 * spacingPx)));
         attr(p.pointPos, p.pointCol);
       }
       gl.uniform1f(p.u.uFront, 1);
+      gl.enable(gl.BLEND);
+      gl.blendFunc(gl.SRC_ALPHA, gl.ONE_MINUS_SRC_ALPHA);
       gl.drawArrays(gl.POINTS, 0, count);
+      gl.disable(gl.BLEND);
+      gl.uniform1f(p.u.uFront, 0);
+    }
+    if (cellCount > 0 && p.tiny && p.defectPoints > 0) {
+      // Defect marks over the cells (and over the dots, if any), in the cells' colours.
+      gl.uniform1f(p.u.uLift, 1.004);
+      gl.uniform1f(p.u.uSize, Math.max(MARK_PX * dpr, spacingPx));
+      attr(p.pointPos, p.pointCol);
+      gl.uniform1f(p.u.uFront, 1);
+      gl.drawArrays(gl.POINTS, 0, p.defectPoints);
       gl.uniform1f(p.u.uFront, 0);
     }
     var err = gl.getError();
     if (err !== gl.NO_ERROR) console.error('WebGL error ' + err + ' in panel ' + p.meta.title);
   }
-  function drawAll() { panels.forEach(draw); }
+  function drawAll() { panels.forEach(draw); hint(); }
+
+  // What the current zoom does to the picture, in words (only when it changes something).
+  var lastHint = null;
+  function hint() {
+    var tiny = panels.filter(function (p) { return p.tiny; }).map(function (p) { return p.meta.title; });
+    var text = tiny.length === 0 ? '' : (panels.length > 1 ? tiny.join(', ') + ': a' : 'A') +
+      't this zoom the cells are under ' + MARK_BELOW_PX + ' px across, so their edges are hidden and each defect ' +
+      '(k \u2260 6) is drawn as a mark at least ' + MARK_PX + ' px wide in its colour; zoom in (wheel or pinch) to see the cells.';
+    if (text !== lastHint) { $('usv-hint').textContent = text; lastHint = text; }
+  }
 
   // ---- interaction (all panels share one rotation and zoom)
   function rotateBy(dx, dy, p) {
@@ -418,9 +470,67 @@
     if (rr > 1) return -1;
     var cam = [u, w, Math.sqrt(1 - rr)], R = state.rot;
     var q = [0, 1, 2].map(function (j) { return R[0][j] * cam[0] + R[1][j] * cam[1] + R[2][j] * cam[2]; });
+    return nearest(p, q[0], q[1], q[2]);
+  }
+
+  // ---- the nearest point to a unit vector, through a grid of cubes of side h over the
+  // sphere, hashed into 2^k buckets (counting sort, two flat arrays; hash collisions only
+  // merge buckets). Every point within r·h of q lies in the (2r+1)³ cubes around q's, so a
+  // nearest found at distance < r·h is the nearest: search r = 1, 2, … until it is.
+  function buildGrid(p) {
+    var t0 = performance.now(), n = p.n, P = p.pos;
+    var h = 2 * Math.sqrt(4 * Math.PI / n);
+    var bits = Math.max(4, Math.ceil(Math.log2(n)));
+    var mask = (1 << bits) - 1;
+    var key = new Uint32Array(n), start = new Uint32Array(mask + 2), items = new Uint32Array(n);
+    for (var i = 0; i < n; i++) {
+      var k = hashCube(Math.floor((P[3 * i] + 1) / h), Math.floor((P[3 * i + 1] + 1) / h), Math.floor((P[3 * i + 2] + 1) / h)) & mask;
+      key[i] = k;
+      start[k + 1]++;
+    }
+    for (k = 0; k <= mask; k++) start[k + 1] += start[k];
+    var fill = start.slice(0, mask + 1);
+    for (i = 0; i < n; i++) items[fill[key[i]]++] = i;
+    p.grid = { h: h, mask: mask, start: start, items: items, side: Math.ceil(2 / h) + 1, buildMs: performance.now() - t0 };
+  }
+  function hashCube(x, y, z) { return (Math.imul(x, 73856093) ^ Math.imul(y, 19349663) ^ Math.imul(z, 83492791)) >>> 0; }
+
+  function nearest(p, qx, qy, qz) {
+    var g = p.grid, P = p.pos, h = g.h;
+    var cx = Math.floor((qx + 1) / h), cy = Math.floor((qy + 1) / h), cz = Math.floor((qz + 1) / h);
+    var best = -1, bd = Infinity, seen = {};
+    for (var r = 1; ; r++) {
+      if (r * h > 2.5 || (2 * r + 1) * (2 * r + 1) * (2 * r + 1) > 8 * p.n) return brute(p, qx, qy, qz);
+      for (var x = cx - r; x <= cx + r; x++) {
+        if (x < 0 || x >= g.side) continue;
+        for (var y = cy - r; y <= cy + r; y++) {
+          if (y < 0 || y >= g.side) continue;
+          for (var z = cz - r; z <= cz + r; z++) {
+            if (z < 0 || z >= g.side) continue;
+            // Only the new shell of cubes (the inner ones were searched at r − 1).
+            if (r > 1 && Math.abs(x - cx) < r && Math.abs(y - cy) < r && Math.abs(z - cz) < r) continue;
+            var b = hashCube(x, y, z) & g.mask;
+            // Colliding cubes share a bucket: search each bucket once.
+            if (seen[b] === r) continue;
+            seen[b] = r;
+            for (var j = g.start[b], e = g.start[b + 1]; j < e; j++) {
+              var i = g.items[j];
+              var dx = P[3 * i] - qx, dy = P[3 * i + 1] - qy, dz = P[3 * i + 2] - qz;
+              var dd = dx * dx + dy * dy + dz * dz;
+              if (dd < bd || (dd === bd && i < best)) { bd = dd; best = i; }
+            }
+          }
+        }
+      }
+      if (best >= 0 && Math.sqrt(bd) < r * h) return best;
+    }
+  }
+
+  // The same answer by brute force (the fallback, and what the self-test checks against).
+  function brute(p, qx, qy, qz) {
     var best = -1, bd = Infinity, P = p.pos;
     for (var i = 0; i < p.n; i++) {
-      var dx = P[3 * i] - q[0], dy = P[3 * i + 1] - q[1], dz = P[3 * i + 2] - q[2];
+      var dx = P[3 * i] - qx, dy = P[3 * i + 1] - qy, dz = P[3 * i + 2] - qz;
       var dd = dx * dx + dy * dy + dz * dz;
       if (dd < bd) { bd = dd; best = i; }
     }
@@ -502,13 +612,21 @@
     });
     $('usv-reset').addEventListener('click', reset);
     var notes = [];
+    if (maxN > pointsUpTo && !('points' in opts)) {
+      notes.push('N = ' + maxN + ' is above ' + pointsUpTo + ', so the points start off (so many dots would cover the ' +
+        'sphere): tick \u201cpoints\u201d to draw them.');
+    }
     panels.forEach(function (p) {
       if (p.meta.cells !== 'all') {
         notes.push(p.meta.title + ': N = ' + p.n + ' is above ' + meta.cells_up_to +
-          ', so only the ' + p.defectCells + ' defect cells (k ≠ 6) are drawn; the points show all ' + p.n + '.');
+          ', so only the ' + p.defectCells + ' defect cells (k ≠ 6) are drawn; the points (when ticked) show all ' + p.n + '.');
       }
     });
-    $('usv-note').textContent = notes.join(' ');
+    notes.forEach(function (t) {
+      var d = document.createElement('div');
+      d.textContent = t;
+      $('usv-note').appendChild(d);
+    });
   }
 
   function pixels(p) {
@@ -552,6 +670,35 @@
         litFraction: lit / (px.length / 4), width: p.canvas.width, height: p.canvas.height,
       });
     });
+    // Hover: the grid lookup must give brute force's point, for random directions (seeded).
+    var seed = 12345, rnd = function () { seed = (Math.imul(seed, 1103515245) + 12345) >>> 0; return seed / 4294967296; };
+    panels.forEach(function (p, k) {
+      var qs = [], Q = 400;
+      for (var t = 0; t < Q; t++) {
+        var z = 2 * rnd() - 1, phi = 2 * Math.PI * rnd(), s = Math.sqrt(1 - z * z);
+        qs.push([s * Math.cos(phi), s * Math.sin(phi), z]);
+      }
+      // And right at points, where ties and cube borders are.
+      for (t = 0; t < 100; t++) { var i = Math.floor(rnd() * p.n); qs.push([p.pos[3 * i], p.pos[3 * i + 1], p.pos[3 * i + 2]]); }
+      var t0 = performance.now(), got = qs.map(function (q) { return nearest(p, q[0], q[1], q[2]); });
+      var gridMs = (performance.now() - t0) / qs.length;
+      t0 = performance.now();
+      var want = qs.slice(0, 50).map(function (q) { return brute(p, q[0], q[1], q[2]); });
+      var bruteMs = (performance.now() - t0) / 50;
+      var agree = 0;
+      want.forEach(function (w, j) { if (w === got[j]) agree++; });
+      // The rest against brute force too (not timed).
+      for (var j = 50; j < qs.length; j++) if (brute(p, qs[j][0], qs[j][1], qs[j][2]) === got[j]) agree++;
+      // One real hover through the page's handler, timed from the event to the text.
+      var rect = p.canvas.getBoundingClientRect();
+      t0 = performance.now();
+      p.canvas.dispatchEvent(new PointerEvent('pointermove', { pointerId: 9, clientX: rect.left + rect.width * 0.4, clientY: rect.top + rect.height * 0.45, bubbles: true, pointerType: 'mouse' }));
+      var hoverMs = performance.now() - t0;
+      out.panels[k].pick = { gridBuildMs: p.grid.buildMs, queries: qs.length, agree: agree, gridMs: gridMs, bruteMs: bruteMs, hoverMs: hoverMs, info: $('usv-info').textContent };
+    });
+    out.state = { points: state.points, edges: state.edges, cells: state.cells, tiny: panels.map(function (p) { return !!p.tiny; }) };
+    out.hint = $('usv-hint').textContent;
+    out.note = $('usv-note').textContent;
     // A scripted drag through the real event handlers must change the picture.
     var p0 = panels[0], before = pixels(p0);
     var rotBefore = state.rot;

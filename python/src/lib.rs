@@ -406,6 +406,7 @@ fn view_html(
     let opts = unisphere::view::Options {
         colour,
         cells_up_to,
+        points_up_to: unisphere::view::POINTS_UP_TO,
         title: format!("unisphere view: {}", titles.join(" · ")),
     };
     let v = py

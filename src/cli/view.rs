@@ -29,6 +29,11 @@ pub struct ViewArgs {
     /// (k ≠ 6), which the page notes (the points are always all there).
     #[arg(long, value_name = "N", default_value_t = view::CELLS_UP_TO)]
     pub cells_up_to: usize,
+    /// The page opens with the points drawn up to this many points (largest panel), and with
+    /// them off above, where they would cover the sphere; the "points" toggle shows them.
+    /// Either way, defects too small to see as cells are drawn as marks.
+    #[arg(long, value_name = "N", default_value_t = view::POINTS_UP_TO)]
+    pub points_up_to: usize,
     /// The potential of the energy share (-p, -a, --r0; default v3, α = 7).
     #[command(flatten)]
     pub potential: PotentialArgs,
@@ -70,6 +75,7 @@ pub fn run(a: ViewArgs) -> anyhow::Result<()> {
     let opts = view::Options {
         colour: a.color,
         cells_up_to: a.cells_up_to,
+        points_up_to: a.points_up_to,
         title: format!("unisphere view: {title}"),
     };
     let v = view::build(&inputs, &opts).map_err(|e| anyhow::anyhow!("-i: {e}"))?;

@@ -16,6 +16,10 @@
 //!
 //! Scale: up to [`Options::cells_up_to`] points every cell is drawn; above it only the
 //! defect cells (k ≠ 6), which the page says in a note. 10⁶ points embed as ≈ 30 MB.
+//! Above [`Options::points_up_to`] the page opens with the points off (they would cover the
+//! sphere), and wherever the cells are under a few pixels across it draws each defect as a
+//! mark of a few pixels instead of its edges; hover finds the nearest point through a hashed
+//! grid of cubes, not by brute force.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -34,6 +38,12 @@ const JS: &str = include_str!("../../assets/view/viewer.js");
 
 /// Up to this many points every Voronoi cell is embedded and drawn; above, only defects.
 pub const CELLS_UP_TO: usize = 200_000;
+
+/// Above this many points (in the largest panel) the page opens with the points off: at the
+/// first view a point is then under ~5 px apart and the dots would hide the cells (at 10⁶
+/// they paint the sphere black). The cells and the defect marks show instead; the points
+/// toggle brings them back.
+pub const POINTS_UP_TO: usize = 50_000;
 
 /// Up to this many points the energy share is the exact all-pairs sum; above it, pairs
 /// within [`ENERGY_CUTOFF`] spacings plus the continuum tail beyond (the same for every
@@ -79,6 +89,8 @@ pub struct Options {
     pub colour: Colour,
     /// Every cell is drawn up to this N; above, only the defect cells.
     pub cells_up_to: usize,
+    /// The page opens with the points shown up to this N (in the largest panel), off above.
+    pub points_up_to: usize,
     /// The page's title.
     pub title: String,
 }
@@ -88,6 +100,7 @@ impl Default for Options {
         Options {
             colour: Colour::Degree,
             cells_up_to: CELLS_UP_TO,
+            points_up_to: POINTS_UP_TO,
             title: "unisphere viewer".into(),
         }
     }
@@ -243,6 +256,7 @@ pub fn build(inputs: &[Input], o: &Options) -> Result<Viewer, ViewError> {
         "title": o.title,
         "colour": o.colour.name(),
         "cells_up_to": o.cells_up_to,
+        "points_up_to": o.points_up_to,
         "palette": palette,
         "other": neighbour_colour(usize::MAX),
         "lut": lut,
