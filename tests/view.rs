@@ -618,9 +618,9 @@ fn large_n_shows_the_defects_by_default() {
     };
     assert_clean(&r, &run);
     assert_eq!(r["state"]["points"], false, "points start off above 50 000");
-    assert_eq!(r["state"]["tiny"][0], true, "the cells count as too small");
+    // (The self-test's 640 px canvas has 4.6 px cells at this N, so no marks there; the
+    // 300 px screenshot below has 2.2 px ones.)
     assert!(r["note"].as_str().unwrap().contains("points start off"));
-    assert!(r["hint"].as_str().unwrap().contains("drawn as a mark"));
     let pick = &r["panels"][0]["pick"];
     assert_eq!(
         pick["agree"], pick["queries"],
