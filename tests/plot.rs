@@ -1035,3 +1035,74 @@ fn shaded_series_use_the_colour_map_and_a_colour_bar() {
         "a tick of the bar: {all}"
     );
 }
+
+/// A curve high up and curves low down, over the whole x range: no corner is free, the
+/// middle of the right edge is, and the legend goes there, inside the axes (issue 20: in the
+/// first-peak STD/mean panel it went under the axes and made its panel shorter than the
+/// others).
+#[test]
+fn a_legend_goes_to_a_free_middle_when_no_corner_is() {
+    let mut p = Panel::new("middle", "x", "y");
+    let xs = lin(41, 0.0, 1.0);
+    for (k, level) in [(0, 1.0), (1, 0.02), (2, 0.0)] {
+        let ys: Vec<f64> = xs.iter().map(|&x| level + 0.01 * x).collect();
+        p.layers.push(Layer::Series(
+            Series::new(
+                format!("series number {k}"),
+                xs.clone(),
+                ys,
+                Mark::LinePoints,
+            )
+            // One slot, so every marker is a circle (the markers cycle with the slot).
+            .with_colour(0),
+        ));
+    }
+    let svg = render_bytes(&Figure::new("", vec![p]), Format::Svg).unwrap();
+    let text = std::str::from_utf8(&svg).unwrap();
+    let doc = roxmltree::Document::parse(text).unwrap();
+    let circles: Vec<(f64, f64)> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("circle"))
+        .filter_map(|n| {
+            Some((
+                n.attribute("cx")?.parse::<f64>().ok()?,
+                n.attribute("cy")?.parse::<f64>().ok()?,
+            ))
+        })
+        .collect();
+    let labels: Vec<(f64, f64)> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .filter(|n| {
+            n.text()
+                .is_some_and(|t| t.trim().starts_with("series number"))
+        })
+        .filter_map(|n| {
+            Some((
+                n.attribute("x")?.parse::<f64>().ok()?,
+                n.attribute("y")?.parse::<f64>().ok()?,
+            ))
+        })
+        .collect();
+    assert_eq!(labels.len(), 3);
+    // The data's markers (not the legend's, which sit on their labels' lines).
+    let (max_cx, min_cy, max_cy) = circles
+        .iter()
+        .filter(|c| labels.iter().all(|l| (c.1 - l.1).abs() > 8.0))
+        .fold(
+            (f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY),
+            |(a, b, c), &(x, y)| (a.max(x), b.min(y), c.max(y)),
+        );
+    let mid = (min_cy + max_cy) / 2.0;
+    for &(x, y) in &labels {
+        assert!(
+            x < max_cx,
+            "the legend is inside the axes: label at x = {x}"
+        );
+        assert!(
+            (y - mid).abs() < 0.25 * (max_cy - min_cy),
+            "the legend is halfway up: label at y = {y}, data from {min_cy} to {max_cy}; \
+             labels {labels:?}"
+        );
+    }
+}

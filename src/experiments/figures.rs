@@ -863,7 +863,7 @@ pub fn qmc_vs_n(points: &[QmcPoint]) -> Figure {
                 .map(|n| factor * w0 * (n / n0).powf(-0.75))
                 .collect();
             p.layers.push(Layer::Series(
-                Series::new("∝ N^(−3/4) (optimal in H^3/2)", ns.clone(), y, Mark::Dashed)
+                Series::new("∝ N^(−3/4) (QMC designs)", ns.clone(), y, Mark::Dashed)
                     .with_colour(families.len()),
             ));
         }
@@ -872,15 +872,12 @@ pub fn qmc_vs_n(points: &[QmcPoint]) -> Figure {
             .map(|n| factor * (4.0 / (3.0 * n)).sqrt())
             .collect();
         p.layers.push(Layer::Series(
-            Series::new(
-                "random, RMS: √(4/(3N)) ∝ N^(−1/2)",
-                ns.clone(),
-                y,
-                Mark::Dashed,
-            )
-            .with_colour(families.len() + 1),
+            Series::new("√(4/(3N)) (random, RMS)", ns.clone(), y, Mark::Dashed)
+                .with_colour(families.len() + 1),
         ));
-        // Head room on the log axis keeps the legend (upper right) clear of the curves.
+        // The data's range (and the random rate's start); the legend goes where the measured
+        // placement finds room, not into head room grown for it (that squeezed the curves
+        // into the lower half).
         let (y0, y1) = min_max(
             points
                 .iter()
@@ -888,7 +885,7 @@ pub fn qmc_vs_n(points: &[QmcPoint]) -> Figure {
                 .chain([factor * (4.0 / (3.0 * lo)).sqrt()])
                 .filter(|v| *v > 0.0),
         );
-        p.y_range = Some((y0 / 1.3, y1 * (y1 / y0).powf(0.9)));
+        p.y_range = Some((y0 / 1.3, y1 * 1.3));
         p
     };
     wide(
@@ -910,6 +907,6 @@ pub fn qmc_vs_n(points: &[QmcPoint]) -> Figure {
             ],
         ),
         2,
-        (1600, 700),
+        (1600, 800),
     )
 }

@@ -1242,7 +1242,7 @@ fn place_legend(f: &Frame, items: &[Item], p: &Panel, entries: &[Entry], s: Styl
         .collect();
     options.dedup_by_key(|o| o.1);
     for &(columns, size) in &options {
-        let (corner, score) = best_corner(f, items, p, size, s, &CORNERS);
+        let (corner, score) = best_corner(f, items, p, size, s, &PLACES);
         if score == 0 {
             return Legend {
                 corner,
@@ -1384,21 +1384,27 @@ fn draw_colour_bar<DB: DrawingBackend>(
     Ok(())
 }
 
-const CORNERS: [Corner; 4] = [
+/// Where a legend may sit inside the axes, in order of preference: the corners, then the
+/// middles of the side edges (free, e.g., between a start curve high up and the optimized
+/// ones low down, where no corner is).
+const PLACES: [Corner; 6] = [
     Corner::UpperRight,
     Corner::UpperLeft,
     Corner::LowerRight,
     Corner::LowerLeft,
+    Corner::Right,
+    Corner::Left,
 ];
 
 fn corner_rect(f: &Frame, c: Corner, (w, h): (f64, f64), m: f64) -> (f64, f64, f64, f64) {
     let x = match c {
-        Corner::UpperLeft | Corner::LowerLeft => f.x0 + m,
-        _ => f.x0 + f.w - m - w,
+        Corner::UpperLeft | Corner::LowerLeft | Corner::Left => f.x0 + m,
+        Corner::UpperRight | Corner::LowerRight | Corner::Right => f.x0 + f.w - m - w,
     };
     let y = match c {
         Corner::UpperLeft | Corner::UpperRight => f.y0 + m,
-        _ => f.y0 + f.h - m - h,
+        Corner::Left | Corner::Right => f.y0 + (f.h - h) / 2.0,
+        Corner::LowerLeft | Corner::LowerRight => f.y0 + f.h - m - h,
     };
     (x, y, w, h)
 }

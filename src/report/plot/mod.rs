@@ -201,7 +201,7 @@ impl Layer {
     }
 }
 
-/// A corner of a plot area.
+/// A corner of a plot area, or the middle of its left or right edge.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Corner {
     #[default]
@@ -209,6 +209,10 @@ pub enum Corner {
     UpperLeft,
     LowerRight,
     LowerLeft,
+    /// Halfway up the right edge.
+    Right,
+    /// Halfway up the left edge.
+    Left,
 }
 
 /// A small panel drawn inside its parent's plot area: in `corner`, `width` × `height` as
