@@ -22,9 +22,9 @@
 //!
 //! The crate is layered; an arrow only points down (ARCHITECTURE.md draws it):
 //! `points`, `potential`, `sum`, `sphere`, `error` → `generate`, `backend` → `optimize`,
-//! `measure` → `plan` → `report`. The command line (`src/cli`, behind the default `cli` feature) sits
-//! on top; the library prints nothing, reads no environment variable and returns typed
-//! [`Error`]s.
+//! `measure` → `plan` → `report`. The command line (`src/cli`, behind the default `cli`
+//! feature) sits on top; the library prints nothing, reads no environment variable and
+//! returns typed [`Error`]s.
 
 pub mod backend;
 pub mod error;

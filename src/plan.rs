@@ -41,7 +41,7 @@ pub struct Plan {
     pub cutoff_tol: Option<f64>,
     /// The fast multipole sum at this relative tolerance, for long-range potentials.
     pub far_field: Option<f64>,
-    /// The run needs every pair (the Hessian of `--hessian`/escape): a cutoff or the far
+    /// The run needs every pair (the Hessian, a saddle escape): a cutoff or the far
     /// field is refused.
     pub needs_all_pairs: bool,
 }

@@ -32,7 +32,7 @@ pub enum Kind {
     V4,
     /// 1/r: V1 with α = 1
     Coulomb,
-    /// r^−s: V1 with α = s (give s with --alpha)
+    /// r^−s: V1 with α = s (the exponent s is the potential's α)
     Riesz,
 }
 

@@ -248,7 +248,7 @@ pub fn long_range(pot: &Potential) -> bool {
     pot.beta() == 0.0 && pot.alpha <= 3.0
 }
 
-/// What `--cutoff auto` chose.
+/// What [`Mode::Auto`] chose.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 #[serde(rename_all = "kebab-case", tag = "mode")]
 pub enum Choice {
@@ -306,8 +306,8 @@ pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
     }
 }
 
-/// `--cutoff`: none (all pairs), auto (the smallest rc whose bound meets the tolerance) or
-/// rc in units of r0.
+/// The cutoff asked for: none (all pairs), auto (the smallest rc whose bound meets the
+/// tolerance) or rc in units of r0.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Mode {
     None,

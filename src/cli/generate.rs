@@ -234,16 +234,28 @@ impl Generator {
 
 pub fn run(args: GenerateArgs) -> anyhow::Result<()> {
     if let Some(target) = args.list {
-        let c = generate::candidates(target);
+        // The library names the parameters; the command line turns them into its flags.
+        let c: Vec<(&str, usize, String)> = generate::candidates(target)
+            .into_iter()
+            .map(|c| {
+                let flags: Vec<String> =
+                    c.params.iter().map(|(k, v)| format!("--{k} {v}")).collect();
+                (c.method, c.n, flags.join(" "))
+            })
+            .collect();
         if args.json {
+            let c: Vec<_> = c
+                .iter()
+                .map(|(method, n, params)| serde_json::json!({"method": method, "params": params, "n": n}))
+                .collect();
             println!(
                 "{}",
                 unisphere::report::json(&serde_json::json!({"target": target, "candidates": c}))
             );
         } else {
             let mut t = Table::new(["method", "N", "parameters"]);
-            for x in c {
-                t.row([x.method.to_string(), x.n.to_string(), x.params]);
+            for (method, n, params) in c {
+                t.row([method.to_string(), n.to_string(), params]);
             }
             print!("{}", t.render());
             println!("spiral, fibonacci and random make any N (--count).");

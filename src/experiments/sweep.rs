@@ -165,7 +165,7 @@ pub struct Case {
     /// so that merging shards can say which cases are missing.
     pub index: usize,
     pub of: usize,
-    /// The K of `--shard I/K` that ran it (1: no shards).
+    /// The K of the shard i of K that ran it (1: no shards).
     pub shards: usize,
 }
 
@@ -237,7 +237,7 @@ impl Case {
         )
     }
 
-    /// A file stem for the case's points (`--save-points`).
+    /// A file stem for the case's points, where they are saved.
     pub fn file_stem(&self) -> String {
         let (m, n) = self.size.params();
         let size = match n {

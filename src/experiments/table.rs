@@ -185,7 +185,7 @@ pub struct Appender {
 /// An advisory lock (flock) on a table, held from reading it to the last append: two
 /// sweeps on one table would each run every case and write it twice. The lock lives on a
 /// hidden file beside the table (`.NAME.lock`, left in place), not on the table itself,
-/// which `--rerun-stale` replaces by a new file.
+/// which a rerun of stale rows replaces by a new file.
 pub struct TableLock {
     _file: std::fs::File,
 }

@@ -15,11 +15,13 @@ pub use pcs::{pcs, pcs_count};
 pub use random::random;
 pub use spiral::{fibonacci, spiral};
 
-/// The point counts an exact family can make near a target N (for `generate --list`).
+/// The point counts an exact family can make near a target N.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Candidate {
     pub method: &'static str,
-    pub params: String,
+    /// The family's parameters by name, as its generator function takes them: lp's m and
+    /// n, pcs's n, healpix's nside, ieap's res.
+    pub params: Vec<(&'static str, u32)>,
     pub n: usize,
 }
 
@@ -31,7 +33,7 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
     for (c, m, n) in below.into_iter().chain(above) {
         out.push(Candidate {
             method: "lp",
-            params: format!("--m {m} --n {n}"),
+            params: vec![("m", m), ("n", n)],
             n: c,
         });
     }
@@ -46,7 +48,7 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
         target,
         pcs_sizes
             .into_iter()
-            .map(|k| (pcs_count(k), format!("--n {k}"))),
+            .map(|k| (pcs_count(k), vec![("n", k)])),
     );
     push_nearest(
         &mut out,
@@ -54,7 +56,7 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
         target,
         around(target, 1, &healpix_count, 1)
             .into_iter()
-            .map(|k| (healpix_count(k), format!("--nside {k}"))),
+            .map(|k| (healpix_count(k), vec![("nside", k)])),
     );
     push_nearest(
         &mut out,
@@ -62,7 +64,7 @@ pub fn candidates(target: usize) -> Vec<Candidate> {
         target,
         around(target, 1, &ieap_count, 1)
             .into_iter()
-            .map(|k| (ieap_count(k), format!("--res {k}"))),
+            .map(|k| (ieap_count(k), vec![("res", k)])),
     );
     out
 }
@@ -90,9 +92,9 @@ fn push_nearest(
     out: &mut Vec<Candidate>,
     method: &'static str,
     target: usize,
-    sizes: impl Iterator<Item = (usize, String)>,
+    sizes: impl Iterator<Item = (usize, Vec<(&'static str, u32)>)>,
 ) {
-    let sizes: Vec<(usize, String)> = sizes.collect();
+    let sizes: Vec<_> = sizes.collect();
     let below = sizes
         .iter()
         .filter(|(c, _)| *c <= target)

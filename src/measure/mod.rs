@@ -116,7 +116,7 @@ pub struct Report {
     pub mesh_ratio: Option<f64>,
     /// The L2 spherical-cap discrepancy (None when the distance sums were skipped).
     pub cap_discrepancy_l2: Option<f64>,
-    /// Worst-case errors: H^{3/2} first, then --wce-s's (empty when skipped).
+    /// Worst-case errors: H^{3/2} first, then `Options::wce_s`'s (empty when skipped).
     pub wce: Vec<qmc::Wce>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub structure_factor: Option<StructureFactor>,

@@ -167,7 +167,7 @@ impl std::fmt::Display for StopReason {
     }
 }
 
-/// One row of `--trace`.
+/// One row of a run's trace (one accepted step).
 #[derive(Clone, Copy, Debug, serde::Serialize)]
 pub struct TraceRow {
     pub step: usize,
@@ -652,7 +652,7 @@ fn phase(
     Ok(end)
 }
 
-/// Writes `--trace` rows as CSV (atomically).
+/// Writes trace rows as CSV (atomically).
 pub fn write_trace(path: &std::path::Path, rows: &[TraceRow]) -> Result<()> {
     crate::points::write_atomic(path, |w| {
         writeln!(w, "step,energy,grad,step_size,evaluations,seconds")?;

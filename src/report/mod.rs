@@ -10,7 +10,7 @@ mod table;
 pub use summary::{CutoffSummary, FarFieldSummary, Run, RunSummary};
 pub use table::{key_values, Table};
 
-/// Pretty JSON of any report (the `--json` output of every command).
+/// Pretty JSON of any report (what the command line prints for machines).
 pub fn json<T: serde::Serialize>(value: &T) -> String {
     serde_json::to_string_pretty(value).expect("reports serialize")
 }

@@ -35,10 +35,10 @@ pub struct RunSummary {
     pub restarts: usize,
     /// Steps and evaluations per precision of the pair terms (f32, then the f64 polish).
     pub phases: Vec<Phase>,
-    /// The lowest Hessian eigenvalues at the result (with --hessian).
+    /// The lowest Hessian eigenvalues at the result (where asked for).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub hessian: Option<HessianReport>,
-    /// Saddles escaped from (with --escape).
+    /// Saddles escaped from (`Options::escapes`).
     pub escapes: usize,
     /// The cutoff: rc, neighbours and error bounds; absent for all pairs.
     #[serde(skip_serializing_if = "Option::is_none")]
