@@ -4,7 +4,9 @@
 //!
 //! cargo run --release --example farfield_bench -- [--kinds coulomb,riesz0.5,riesz1.5]
 //!     [--sizes 10000,100000,1000000] [--tols 1e-6,1e-8,1e-10] [--allpairs-max 200000]
-//!     [--reps 3] [--sweep]   (--sweep: error and time over p, θ, leaf at the first size)
+//!     [--reps 3] [--sweep [--thetas 0.25,0.35,0.5] [--ps 6,9,12,15] [--leaves 48,96,192]]
+//!     [--adaptive]  (--sweep: error and time over θ, p, leaf at the first size; with
+//!     --adaptive each also with per-pair M2L degrees)
 
 use std::time::Instant;
 use unisphere::backend::farfield::{FarField, Params};
@@ -41,13 +43,32 @@ fn errors(x: &[f64], (ea, ga): (f64, &[f64]), (eb, gb): (f64, &[f64])) -> (f64, 
     (max / mean, ((ea - eb) / eb).abs())
 }
 
-fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut best = f64::INFINITY;
+/// CPU seconds of this process so far (user + system, all threads), from /proc.
+fn cpu_seconds() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the command's closing parenthesis: utime and stime are the 12th and 13th.
+    let rest = s.rsplit(')').next().unwrap_or("");
+    let f: Vec<f64> = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .map(|v| v.parse().unwrap_or(0.0))
+        .collect();
+    f.iter().sum::<f64>() / 100.0
+}
+
+/// Best wall seconds of `reps` runs, and the CPU seconds of that run (on a loaded machine
+/// CPU/threads is the wall time an idle one would take, within the parallel efficiency).
+fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> ((f64, f64), T) {
+    let mut best = (f64::INFINITY, 0.0);
     let mut out = None;
     for _ in 0..reps {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_seconds());
         let r = f();
-        best = best.min(t.elapsed().as_secs_f64());
+        let w = t.elapsed().as_secs_f64();
+        if w < best.0 {
+            best = (w, cpu_seconds() - c);
+        }
         out = Some(r);
     }
     (best, out.unwrap())
@@ -99,16 +120,34 @@ fn main() {
             let pot = potential(kind, n);
             let mut g = vec![0.0; x.len()];
             let e = simd64::energy_grad(&pot, isa, &x, &mut g);
-            for theta in [0.25, 0.35, 0.5] {
-                for p in [6, 9, 12, 15] {
-                    for leaf in [48, 96, 192] {
-                        let f = FarField::with_params(pot, Params { p, theta, leaf }).unwrap();
-                        let (s, ev) = time(1, || f.evaluate(&x));
-                        let (et, ee) = errors(&x, (ev.energy, &ev.grad), (e, &g));
-                        println!(
-                            "sweep {kind} N {n} theta {theta} p {p} leaf {leaf}: {s:.4} s, \
-                             tangential {et:.2e}, energy {ee:.2e}"
-                        );
+            let nums = |name: &str, def: &str| -> Vec<f64> {
+                list(name, def).iter().map(|s| s.parse().unwrap()).collect()
+            };
+            for theta in nums("--thetas", "0.25,0.35,0.5") {
+                for p in nums("--ps", "6,9,12,15").into_iter().map(|v| v as usize) {
+                    for leaf in nums("--leaves", "48,96,192")
+                        .into_iter()
+                        .map(|v| v as usize)
+                    {
+                        for adaptive in [false, true] {
+                            if adaptive && !args.iter().any(|a| a == "--adaptive") {
+                                continue;
+                            }
+                            let params = Params {
+                                p,
+                                theta,
+                                leaf,
+                                adaptive,
+                            };
+                            let f = FarField::with_params(pot, params).unwrap();
+                            let ((s, c), (ev, ph)) = time(1, || f.evaluate_timed(&x));
+                            let (et, ee) = errors(&x, (ev.energy, &ev.grad), (e, &g));
+                            println!(
+                                "sweep {kind} N {n} theta {theta} p {p} leaf {leaf} adaptive \
+                                 {adaptive}: {s:.4} s ({c:.2} cpu s), tangential {et:.2e}, \
+                                 energy {ee:.2e}; {ph:?}"
+                            );
+                        }
                     }
                 }
             }
@@ -122,13 +161,13 @@ fn main() {
             let pot = potential(kind, n);
             let mut g = vec![0.0; x.len()];
             let exact = (n <= all_max).then(|| {
-                let (s, e) = time(1, || simd64::energy_grad(&pot, isa, &x, &mut g));
-                println!("{kind} N {n}: all pairs {s:.4} s");
+                let ((s, c), e) = time(1, || simd64::energy_grad(&pot, isa, &x, &mut g));
+                println!("{kind} N {n}: all pairs {s:.4} s ({c:.2} cpu s)");
                 e
             });
             for &tol in &tols {
                 let f = FarField::new(pot, tol).unwrap();
-                let (s, ev) = time(reps, || f.evaluate(&x));
+                let ((s, c), (ev, ph)) = time(reps, || f.evaluate_timed(&x));
                 let err = match exact {
                     Some(e) => {
                         let (et, ee) = errors(&x, (ev.energy, &ev.grad), (e, &g));
@@ -143,7 +182,7 @@ fn main() {
                     }
                 };
                 println!(
-                    "{kind} N {n}: fmm tol {tol:.0e} ({:?}) {s:.4} s, {err}",
+                    "{kind} N {n}: fmm tol {tol:.0e} ({:?}) {s:.4} s ({c:.2} cpu s), {err}; {ph:?}",
                     f.params()
                 );
             }

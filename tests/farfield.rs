@@ -236,6 +236,7 @@ fn small_sets_and_every_kernel() {
                         p: 12,
                         theta: 0.25,
                         leaf: 8,
+                        adaptive: false,
                     },
                 )
                 .unwrap();
@@ -296,4 +297,80 @@ fn thomson_minimum_matches_all_pairs() {
     assert!(rel <= 1e-10, "{rel:e}");
     // And the FMM's own energy there is the all-pairs one to its tolerance.
     assert!(((b.energy - eb) / eb).abs() <= 1e-9);
+}
+
+/// The solid-harmonic chain P2M → M2M → M2L (on lanes) → L2L → L2P for 1/r against direct
+/// sums, seeded random clusters: the error falls geometrically with p to ~1e-14.
+#[test]
+fn harmonic_expansions_match_direct_sums() {
+    use unisphere::backend::farfield::expansion::LANES;
+    use unisphere::backend::farfield::harmonic::Harmonic;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+    let mut ball = |c: [f64; 3], r: f64| -> [f64; 3] {
+        std::array::from_fn(|k| c[k] + r * rng.random_range(-1.0..1.0))
+    };
+    let (zs, zc) = ([0.2, -0.1, 0.3], [0.23, -0.06, 0.27]);
+    let (zt, zl) = ([0.9, 0.5, -0.4], [0.86, 0.53, -0.37]);
+    let src: Vec<[f64; 3]> = (0..40).map(|_| ball(zc, 0.05)).collect();
+    let tgt: Vec<[f64; 3]> = (0..20).map(|_| ball(zl, 0.05)).collect();
+    let mut last = f64::INFINITY;
+    for p in [4, 8, 12, 16, 20] {
+        let h = Harmonic::new(p);
+        let len = h.len();
+        let mut scratch = vec![0.0; h.shift_scratch()];
+        let mut mc = vec![0.0; len];
+        for y in &src {
+            h.p2m(std::array::from_fn(|k| y[k] - zc[k]), &mut mc, &mut scratch);
+        }
+        let mut ms = vec![0.0; len];
+        h.m2m(
+            &mc,
+            std::array::from_fn(|k| zc[k] - zs[k]),
+            &mut ms,
+            &mut scratch,
+        );
+        // M2L on lanes: the source in lane 3, the other lanes empty and far.
+        let nf = h.full_len();
+        let (mut mr, mut mi) = (vec![[0.0; LANES]; nf], vec![[0.0; LANES]; nf]);
+        let (mut or_, mut oi) = (vec![[0.0; LANES]; nf], vec![[0.0; LANES]; nf]);
+        let (mut ar, mut ai) = (vec![[0.0; LANES]; h.nc], vec![[0.0; LANES]; h.nc]);
+        let mut r = [[1.0; LANES], [0.0; LANES], [0.0; LANES]];
+        for k in 0..3 {
+            r[k][3] = zt[k] - zs[k];
+        }
+        h.spread(&ms, 3, &mut mr, &mut mi);
+        h.m2l_batch(p, &r, &mr, &mi, &mut or_, &mut oi, &mut ar, &mut ai);
+        let mut lt = vec![0.0; len];
+        for t in 0..h.nc {
+            lt[t] = ar[t].iter().sum();
+            lt[h.nc + t] = ai[t].iter().sum();
+        }
+        let mut ll = vec![0.0; len];
+        h.l2l(
+            &lt,
+            std::array::from_fn(|k| zl[k] - zt[k]),
+            &mut ll,
+            &mut scratch,
+        );
+        let (mut err_phi, mut err_g) = (0.0f64, 0.0f64);
+        for x in &tgt {
+            let (phi, g) = h.l2p(&ll, std::array::from_fn(|k| x[k] - zl[k]), &mut scratch);
+            let (mut pe, mut ge) = (0.0, DVec3::ZERO);
+            for y in &src {
+                let d = DVec3::from_array(*x) - DVec3::from_array(*y);
+                pe += 1.0 / d.length();
+                ge -= d / d.length().powi(3);
+            }
+            err_phi = err_phi.max(((phi - pe) / pe).abs());
+            err_g = err_g.max((DVec3::from_array(g) - ge).length() / ge.length());
+        }
+        println!("p {p}: φ {err_phi:.2e}, ∇φ {err_g:.2e}");
+        let err = err_phi.max(err_g);
+        assert!(
+            err < 0.5 * last || err < 1e-13,
+            "p {p}: {err:e} after {last:e}"
+        );
+        last = err;
+    }
+    assert!(last < 1e-11, "{last:e}");
 }

@@ -19,6 +19,7 @@
 //! sums over a sample of targets.
 
 pub mod expansion;
+pub mod harmonic;
 pub mod near;
 pub mod tree;
 
@@ -28,9 +29,28 @@ use crate::error::Result;
 use crate::potential::Potential;
 use crate::sum::NeumaierSum;
 use expansion::{Lane, Tables, LANES};
+use harmonic::Harmonic;
 use near::{Coords, NearConsts};
 use rayon::prelude::*;
 use tree::{Lists, Tree};
+
+/// The N above which one FMM evaluation at [`DEFAULT_TOL`] costs less than all pairs
+/// (`cpu-f64-simd`, f64) for `pot`: below it, sum all pairs.
+///
+/// Measured with `farfield_bench` on LP sets (N ≈ 10⁴, 2·10⁴, 4·10⁴; AVX2, 2 threads) in
+/// CPU seconds (user + system of the process, so that the other engineers' builds on the
+/// same 2 cores, load 8–10, do not tilt it): Coulomb all pairs 0.10 / 0.41 s against the FMM
+/// 0.16–0.23 / 0.37–0.41 s, so even near 2·10⁴; Riesz s = 0.5, 1.5 (Cartesian terms, whose
+/// pair terms cost exp2/log2) all pairs 0.41 / 1.6 s against 0.65 / 1.4 s, even near
+/// 1.5·10⁴. The ratio is machine-dependent within a factor ~2 either way: near the
+/// crossover the two cost the same, so the choice matters little there.
+pub fn crossover(pot: &Potential) -> usize {
+    if pot.alpha == 1.0 {
+        20_000
+    } else {
+        15_000
+    }
+}
 
 /// Invalid far-field settings.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -52,6 +72,9 @@ pub struct Params {
     pub p: usize,
     pub theta: f64,
     pub leaf: usize,
+    /// Solid harmonics only: each M2L pair at the degree its own separation needs (see
+    /// `m2l_node_harmonic`) instead of p.
+    pub adaptive: bool,
 }
 
 /// The default `--fmm-tol`: a relative tangential-gradient error well below gtol = 1e-6.
@@ -60,9 +83,40 @@ pub const DEFAULT_TOL: f64 = 1e-8;
 pub const MIN_TOL: f64 = 1e-9;
 
 impl Params {
-    /// The parameters for relative accuracy `tol` (tangential gradient against the mean
-    /// gradient norm, and energy). Calibrated in tests/farfield.rs, where the error at each
-    /// tolerance is measured against all pairs.
+    /// The parameters for relative accuracy `tol` for `pot`: solid harmonics for Coulomb
+    /// ([`Params::for_tol_coulomb`]), Cartesian terms for every other α ([`Params::for_tol`]).
+    pub fn for_potential(pot: &Potential, tol: f64) -> std::result::Result<Params, FarFieldError> {
+        if pot.alpha == 1.0 {
+            Params::for_tol_coulomb(tol)
+        } else {
+            Params::for_tol(tol)
+        }
+    }
+
+    /// Solid harmonics (1/r): θ = 0.4, leaves of 160, p from the tolerance.
+    pub fn for_tol_coulomb(tol: f64) -> std::result::Result<Params, FarFieldError> {
+        if !(tol.is_finite() && (MIN_TOL..=0.01).contains(&tol)) {
+            return Err(FarFieldError::Tol(tol));
+        }
+        // Measured on LP(·) at N = 10⁵ against all pairs (`farfield_bench`): at θ = 0.4
+        // with leaves of 160 the tangential error is 9.7e-5, 4.0e-7, 1.6e-7, 2.5e-8, 3.9e-9
+        // at p = 6, 11, 12, 14, 16: ≈ 0.042·0.364^p; the 0.084 keeps a factor 2 in hand for
+        // other sets. That θ and leaf were the fastest at 1e-8 of those swept (θ 0.25–0.6,
+        // leaves 48–192): the M2L is O(p⁴) here, so a larger θ costs more in p than it
+        // saves in the near field.
+        let theta: f64 = 0.4;
+        let p = ((tol / 0.084).ln() / 0.364f64.ln()).ceil().clamp(4.0, 24.0) as usize;
+        Ok(Params {
+            p,
+            theta,
+            leaf: 160,
+            adaptive: false,
+        })
+    }
+
+    /// Cartesian Taylor terms (any α): θ = 0.25, leaves of 192, p from the tolerance.
+    /// Calibrated in tests/farfield.rs, where the error at each tolerance is measured
+    /// against all pairs.
     pub fn for_tol(tol: f64) -> std::result::Result<Params, FarFieldError> {
         if !(tol.is_finite() && (MIN_TOL..=0.01).contains(&tol)) {
             return Err(FarFieldError::Tol(tol));
@@ -76,6 +130,7 @@ impl Params {
             p,
             theta,
             leaf: 192,
+            adaptive: false,
         })
     }
 
@@ -102,11 +157,54 @@ pub struct Sampled {
     pub rel_energy: f64,
 }
 
+/// Where an evaluation's time went (wall seconds) and its work.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct Phases {
+    /// Octree, interaction lists, coordinates in tree order.
+    pub tree: f64,
+    /// P2M and M2M.
+    pub upward: f64,
+    /// M2L and L2L.
+    pub downward: f64,
+    /// The near field and L2P.
+    pub leaves: f64,
+    pub nodes: usize,
+    /// M2L translations.
+    pub m2l: usize,
+    /// Direct pairs per point (each pair counted at both ends).
+    pub near_per_point: f64,
+}
+
 /// One evaluation: energy, gradient and each point's φ_i (input order).
 pub struct Evaluation {
     pub energy: f64,
     pub grad: Vec<f64>,
     pub phi: Vec<f64>,
+}
+
+/// The expansions: solid harmonics for 1/r, Cartesian Taylor terms for any other α.
+#[derive(Clone)]
+enum Scheme {
+    Taylor(Tables),
+    Harmonic(Harmonic),
+}
+
+impl Scheme {
+    /// f64s per expansion.
+    fn len(&self) -> usize {
+        match self {
+            Scheme::Taylor(t) => t.nt,
+            Scheme::Harmonic(h) => h.len(),
+        }
+    }
+
+    /// Scratch f64s for P2M, M2M, L2L and L2P.
+    fn scratch(&self) -> usize {
+        match self {
+            Scheme::Taylor(t) => t.nt,
+            Scheme::Harmonic(h) => h.shift_scratch(),
+        }
+    }
 }
 
 /// The backend.
@@ -115,7 +213,7 @@ pub struct FarField {
     pot: Potential,
     tol: Option<f64>,
     params: Params,
-    tables: Tables,
+    scheme: Scheme,
     nu: f64,
     c: f64,
     near: NearConsts,
@@ -125,7 +223,7 @@ pub struct FarField {
 impl FarField {
     /// For relative accuracy `tol` (see [`Params::for_tol`]).
     pub fn new(pot: Potential, tol: f64) -> Result<FarField> {
-        let mut f = FarField::with_params(pot, Params::for_tol(tol)?)?;
+        let mut f = FarField::with_params(pot, Params::for_potential(&pot, tol)?)?;
         f.tol = Some(tol);
         Ok(f)
     }
@@ -140,7 +238,11 @@ impl FarField {
             pot,
             tol: None,
             params,
-            tables: Tables::new(params.p, nu),
+            scheme: if pot.alpha == 1.0 {
+                Scheme::Harmonic(Harmonic::new(params.p))
+            } else {
+                Scheme::Taylor(Tables::new(params.p, nu))
+            },
             nu,
             // V = c·r^−α: c = V(1).
             c: pot.value(1.0),
@@ -169,22 +271,52 @@ impl FarField {
 
     /// Energy, gradient and φ_i at `x` (flat 3N unit vectors).
     pub fn evaluate(&self, x: &[f64]) -> Evaluation {
+        self.evaluate_timed(x).0
+    }
+
+    /// [`FarField::evaluate`] with the wall seconds of its phases.
+    pub fn evaluate_timed(&self, x: &[f64]) -> (Evaluation, Phases) {
         let n = x.len() / 3;
         let mut grad = vec![0.0; 3 * n];
         let mut phi = vec![0.0; n];
+        let mut ph = Phases::default();
         if n < 2 {
-            return Evaluation {
+            let ev = Evaluation {
                 energy: 0.0,
                 grad,
                 phi,
             };
+            return (ev, ph);
         }
+        let t0 = std::time::Instant::now();
         let tree = Tree::build(x, self.params.leaf);
         let lists = tree.lists(self.params.theta);
         let xs = Coords::gather(x, &tree.order);
+        let t1 = t0.elapsed().as_secs_f64();
         let mom = self.upward(&tree, &xs);
+        let t2 = t0.elapsed().as_secs_f64();
         let loc = self.downward(&tree, &lists, &mom);
+        let t3 = t0.elapsed().as_secs_f64();
         let (phi_s, g_s) = self.leaves(&tree, &lists, &xs, &loc);
+        let t4 = t0.elapsed().as_secs_f64();
+        let near: usize = tree
+            .leaves
+            .iter()
+            .map(|&l| {
+                let nd = &tree.nodes[l as usize];
+                let src: u32 = lists.p2p.of(l as usize).iter().map(|r| r.1 - r.0).sum();
+                (nd.end - nd.start) as usize * src as usize
+            })
+            .sum();
+        ph = Phases {
+            tree: t1,
+            upward: t2 - t1,
+            downward: t3 - t2,
+            leaves: t4 - t3,
+            nodes: tree.nodes.len(),
+            m2l: lists.m2l.items.len(),
+            near_per_point: near as f64 / n as f64,
+        };
         for (p, &i) in tree.order.iter().enumerate() {
             let i = i as usize;
             phi[i] = phi_s[p];
@@ -205,13 +337,12 @@ impl FarField {
                 })
                 .sum::<NeumaierSum>()
                 .value();
-        Evaluation { energy, grad, phi }
+        (Evaluation { energy, grad, phi }, ph)
     }
 
     /// Multipoles of every node: P2M at leaves, M2M level by level from the bottom.
     fn upward(&self, tree: &Tree, xs: &Coords) -> Vec<f64> {
-        let t = &self.tables;
-        let nt = t.nt;
+        let nt = self.scheme.len();
         let mut mom = vec![0.0; tree.nodes.len() * nt];
         for &(a, b) in tree.levels.iter().rev() {
             let (upper, lower) = mom.split_at_mut(b * nt);
@@ -220,15 +351,22 @@ impl FarField {
                 .par_chunks_mut(nt)
                 .enumerate()
                 .for_each_init(
-                    || vec![0.0; nt],
+                    || vec![0.0; self.scheme.scratch()],
                     |u, (k, m)| {
                         let nd = &tree.nodes[a + k];
                         if nd.leaf() {
                             for p in nd.start as usize..nd.end as usize {
                                 let y = xs.point(p);
-                                t.powers([0, 1, 2].map(|c| nd.center[c] - y[c]), u);
-                                for (mi, ui) in m.iter_mut().zip(u.iter()) {
-                                    *mi += ui;
+                                match &self.scheme {
+                                    Scheme::Taylor(t) => {
+                                        t.powers([0, 1, 2].map(|c| nd.center[c] - y[c]), u);
+                                        for (mi, ui) in m.iter_mut().zip(u.iter()) {
+                                            *mi += ui;
+                                        }
+                                    }
+                                    Scheme::Harmonic(h) => {
+                                        h.p2m([0, 1, 2].map(|c| y[c] - nd.center[c]), m, u)
+                                    }
                                 }
                             }
                         } else {
@@ -236,7 +374,12 @@ impl FarField {
                                 let cn = &tree.nodes[ch as usize];
                                 let o = ch as usize * nt - b * nt;
                                 let v = [0, 1, 2].map(|c| nd.center[c] - cn.center[c]);
-                                t.m2m(&lower[o..o + nt], v, m, u);
+                                match &self.scheme {
+                                    Scheme::Taylor(t) => t.m2m(&lower[o..o + nt], v, m, u),
+                                    Scheme::Harmonic(h) => {
+                                        h.m2m(&lower[o..o + nt], v.map(|c| -c), m, u)
+                                    }
+                                }
                             }
                         }
                     },
@@ -247,25 +390,48 @@ impl FarField {
 
     /// Locals of every node: M2L from each node's list, then L2L level by level from the top.
     fn downward(&self, tree: &Tree, lists: &Lists, mom: &[f64]) -> Vec<f64> {
-        let t = &self.tables;
-        let nt = t.nt;
+        let nt = self.scheme.len();
         let mut loc = vec![0.0; tree.nodes.len() * nt];
-        loc.par_chunks_mut(nt).enumerate().for_each_init(
-            || {
-                (
-                    vec![[0.0; LANES]; nt],
-                    vec![[0.0; LANES]; nt],
-                    vec![[0.0; LANES]; nt],
-                )
-            },
-            |(mu, d, acc), (ti, l)| {
-                let src = lists.m2l.of(ti);
-                if src.is_empty() {
-                    return;
-                }
-                self.m2l_node(&tree.nodes[ti].center, src, tree, mom, (mu, d, acc), l);
-            },
-        );
+        if let Scheme::Harmonic(h) = &self.scheme {
+            let (nf, nc) = (h.full_len(), h.nc);
+            loc.par_chunks_mut(nt).enumerate().for_each_init(
+                || vec![[0.0; LANES]; 6 * nf],
+                |scratch, (ti, l)| {
+                    let src = lists.m2l.of(ti);
+                    if !src.is_empty() {
+                        m2l_node_harmonic(
+                            self.isa,
+                            h,
+                            self.params.adaptive.then_some(self.params.theta),
+                            &tree.nodes[ti],
+                            src,
+                            tree,
+                            mom,
+                            scratch,
+                            l,
+                        );
+                    }
+                },
+            );
+            let _ = nc;
+        } else {
+            loc.par_chunks_mut(nt).enumerate().for_each_init(
+                || {
+                    (
+                        vec![[0.0; LANES]; nt],
+                        vec![[0.0; LANES]; nt],
+                        vec![[0.0; LANES]; nt],
+                    )
+                },
+                |(mu, d, acc), (ti, l)| {
+                    let src = lists.m2l.of(ti);
+                    if src.is_empty() {
+                        return;
+                    }
+                    self.m2l_node(&tree.nodes[ti].center, src, tree, mom, (mu, d, acc), l);
+                },
+            );
+        }
         for &(a, b) in tree.levels.iter().skip(1) {
             let (upper, lower) = loc.split_at_mut(a * nt);
             let upper = &*upper;
@@ -273,13 +439,16 @@ impl FarField {
                 .par_chunks_mut(nt)
                 .enumerate()
                 .for_each_init(
-                    || vec![0.0; nt],
+                    || vec![0.0; self.scheme.scratch()],
                     |u, (k, l)| {
                         let nd = &tree.nodes[a + k];
                         let pn = &tree.nodes[nd.parent as usize];
                         let o = nd.parent as usize * nt;
                         let v = [0, 1, 2].map(|c| nd.center[c] - pn.center[c]);
-                        t.l2l(&upper[o..o + nt], v, l, u);
+                        match &self.scheme {
+                            Scheme::Taylor(t) => t.l2l(&upper[o..o + nt], v, l, u),
+                            Scheme::Harmonic(h) => h.l2l(&upper[o..o + nt], v, l, u),
+                        }
                     },
                 );
         }
@@ -296,7 +465,10 @@ impl FarField {
         (mu, d, acc): (&mut Vec<Lane>, &mut Vec<Lane>, &mut Vec<Lane>),
         l: &mut [f64],
     ) {
-        let nt = self.tables.nt;
+        let Scheme::Taylor(tables) = &self.scheme else {
+            unreachable!("Cartesian M2L with solid harmonics")
+        };
+        let nt = tables.nt;
         acc.iter_mut().for_each(|a| *a = [0.0; LANES]);
         for chunk in src.chunks(LANES) {
             let mut r = [[0.0; LANES]; 3];
@@ -323,7 +495,7 @@ impl FarField {
                     }
                 }
             }
-            m2l_batch(self.isa, &self.tables, self.c, self.nu, &r, mu, d, acc);
+            m2l_batch(self.isa, tables, self.c, self.nu, &r, mu, d, acc);
         }
         for (lk, a) in l.iter_mut().zip(acc.iter()) {
             *lk += a.iter().sum::<f64>();
@@ -339,8 +511,7 @@ impl FarField {
         loc: &[f64],
     ) -> (Vec<f64>, Vec<[f64; 3]>) {
         let n = xs.n;
-        let t = &self.tables;
-        let nt = t.nt;
+        let nt = self.scheme.len();
         let mut phi = vec![0.0; n];
         let mut g = vec![[0.0; 3]; n];
         // Disjoint output slices, one per leaf (leaves tile 0..N in position order).
@@ -356,7 +527,7 @@ impl FarField {
             rg = d;
         }
         parts.into_par_iter().for_each_init(
-            || vec![0.0; nt],
+            || vec![0.0; self.scheme.scratch()],
             |u, (l, ph, gr)| {
                 let nd = &tree.nodes[l as usize];
                 let (s, e) = (nd.start as usize, nd.end as usize);
@@ -375,7 +546,13 @@ impl FarField {
                 for k in 0..e - s {
                     let y = xs.point(s + k);
                     let v = [0, 1, 2].map(|c| y[c] - nd.center[c]);
-                    let (pf, gf) = t.l2p(lo, v, u);
+                    let (pf, gf) = match &self.scheme {
+                        Scheme::Taylor(t) => t.l2p(lo, v, u),
+                        Scheme::Harmonic(h) => {
+                            let (pf, gf) = h.l2p(lo, v, u);
+                            (self.c * pf, gf.map(|g| self.c * g))
+                        }
+                    };
                     ph[k] = self.near.scale * pn[k] + pf;
                     for c in 0..3 {
                         gr[k][c] = self.near.grad_scale * gn[k][c] + gf[c];
@@ -435,6 +612,147 @@ impl FarField {
             rel_energy: (n as f64 / k as f64) * sum_e
                 / (2.0 * ev.energy.abs()).max(f64::MIN_POSITIVE),
         }
+    }
+}
+
+/// Solid-harmonic M2L of one target's sources, `LANES` at a time; lanes summed in order.
+///
+/// Each pair gets the degree its own separation needs: the truncation error of a pair
+/// with ρ = (r_T + r_S)/d falls as ρ^(p+1), so a pair far inside the opening test
+/// (ρ < θ) meets the worst accepted pair's bound θ^(p+1) at p' + 1 = (p + 1)·ln θ/ln ρ.
+/// Sources are batched by that degree (highest first, then list order).
+#[allow(clippy::too_many_arguments)]
+fn m2l_node_harmonic(
+    isa: Isa64,
+    h: &Harmonic,
+    adaptive: Option<f64>,
+    target: &tree::Node,
+    src: &[u32],
+    tree: &Tree,
+    mom: &[f64],
+    scratch: &mut [Lane],
+    l: &mut [f64],
+) {
+    let (nf, nc, len) = (h.full_len(), h.nc, h.len());
+    let (mr, rest) = scratch.split_at_mut(nf);
+    let (mi, rest) = rest.split_at_mut(nf);
+    let (or_, rest) = rest.split_at_mut(nf);
+    let (oi, rest) = rest.split_at_mut(nf);
+    let (acc_r, rest) = rest.split_at_mut(nc);
+    let (acc_i, _) = rest.split_at_mut(nc);
+    acc_r.iter_mut().for_each(|a| *a = [0.0; LANES]);
+    acc_i.iter_mut().for_each(|a| *a = [0.0; LANES]);
+    let ct = &target.center;
+    let theta = adaptive.unwrap_or(1.0);
+    let bound = (h.p + 1) as f64 * theta.ln();
+    let mut order: Vec<(usize, u32)> = src
+        .iter()
+        .map(|&s| {
+            if adaptive.is_none() {
+                return (h.p, s);
+            }
+            let sn = &tree.nodes[s as usize];
+            let d = (0..3)
+                .map(|c| (ct[c] - sn.center[c]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let rho = (target.radius + sn.radius) / d;
+            let pk = if rho > 0.0 && rho < theta {
+                ((bound / rho.ln()).ceil() as usize)
+                    .saturating_sub(1)
+                    .clamp(1, h.p)
+            } else {
+                h.p
+            };
+            (pk, s)
+        })
+        .collect();
+    order.sort_by(|a, b| b.0.cmp(&a.0));
+    for chunk in order.chunks(LANES) {
+        let pk = chunk[0].0;
+        let chunk: Vec<u32> = chunk.iter().map(|c| c.1).collect();
+        let mut r = [[0.0; LANES]; 3];
+        for lane in 0..LANES {
+            match chunk.get(lane) {
+                Some(&s) => {
+                    let cs = tree.nodes[s as usize].center;
+                    for c in 0..3 {
+                        r[c][lane] = ct[c] - cs[c];
+                    }
+                    h.spread(&mom[s as usize * len..(s as usize + 1) * len], lane, mr, mi);
+                }
+                None => {
+                    // An empty lane: no moments, at a harmless distance.
+                    r[0][lane] = 1.0;
+                    r[1][lane] = 0.0;
+                    r[2][lane] = 0.0;
+                    for q in 0..nf {
+                        mr[q][lane] = 0.0;
+                        mi[q][lane] = 0.0;
+                    }
+                }
+            }
+        }
+        m2l_harmonic_batch(isa, h, pk, &r, mr, mi, or_, oi, acc_r, acc_i);
+    }
+    for t in 0..nc {
+        l[t] += acc_r[t].iter().sum::<f64>();
+        l[nc + t] += acc_i[t].iter().sum::<f64>();
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn m2l_harmonic_batch(
+    isa: Isa64,
+    h: &Harmonic,
+    p: usize,
+    r: &[Lane; 3],
+    mr: &[Lane],
+    mi: &[Lane],
+    or_: &mut [Lane],
+    oi: &mut [Lane],
+    acc_r: &mut [Lane],
+    acc_i: &mut [Lane],
+) {
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn avx512(
+        h: &Harmonic,
+        p: usize,
+        r: &[Lane; 3],
+        mr: &[Lane],
+        mi: &[Lane],
+        or_: &mut [Lane],
+        oi: &mut [Lane],
+        acc_r: &mut [Lane],
+        acc_i: &mut [Lane],
+    ) {
+        h.m2l_batch(p, r, mr, mi, or_, oi, acc_r, acc_i);
+    }
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn avx2(
+        h: &Harmonic,
+        p: usize,
+        r: &[Lane; 3],
+        mr: &[Lane],
+        mi: &[Lane],
+        or_: &mut [Lane],
+        oi: &mut [Lane],
+        acc_r: &mut [Lane],
+        acc_i: &mut [Lane],
+    ) {
+        h.m2l_batch(p, r, mr, mi, or_, oi, acc_r, acc_i);
+    }
+    match isa {
+        // SAFETY: `isa` is available (checked when it was set).
+        #[cfg(target_arch = "x86_64")]
+        Isa64::Avx512 => unsafe { avx512(h, p, r, mr, mi, or_, oi, acc_r, acc_i) },
+        #[cfg(target_arch = "x86_64")]
+        Isa64::Avx2 => unsafe { avx2(h, p, r, mr, mi, or_, oi, acc_r, acc_i) },
+        _ => h.m2l_batch(p, r, mr, mi, or_, oi, acc_r, acc_i),
     }
 }
 

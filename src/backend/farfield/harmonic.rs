@@ -1,0 +1,398 @@
+//! Solid-harmonic multipole and local expansions of 1/r (Coulomb) of degree p.
+//!
+//! With P_n^m the associated Legendre functions without the Condon–Shortley phase,
+//! * regular I_n^m(v) = r^n P_n^m(cos θ) e^{imφ} / (n+m)!,
+//! * irregular O_n^m(v) = (n−m)! P_n^m(cos θ) e^{imφ} / r^{n+1},
+//!
+//! and X_n^{−m} = (−1)^m conj(X_n^m) for both, so only m ≥ 0 is stored. Both come from
+//! three-term recurrences in Cartesian coordinates (no trigonometry):
+//! * I_m^m = (x+iy)/(2m)·I_{m−1}^{m−1}, (n−m)(n+m)·I_n^m = (2n−1)z·I_{n−1}^m − r²·I_{n−2}^m;
+//! * O_m^m = (2m−1)(x+iy)/r²·O_{m−1}^{m−1},
+//!   r²·O_n^m = (2n−1)z·O_{n−1}^m − (n−1+m)(n−1−m)·O_{n−2}^m.
+//!
+//! The identities (each checked against direct sums in the tests):
+//! * 1/|X − Y| = Σ_{n,m} conj(I_n^m(Y))·O_n^m(X) for |Y| < |X|;
+//! * I_n^m(a + b) = Σ_{k,l} I_k^l(a)·I_{n−k}^{m−l}(b);
+//! * O_n^m(X + u) = Σ_{k,l} (−1)^k conj(I_k^l(u))·O_{n+k}^{m+l}(X) for |u| < |X|.
+//!
+//! Hence, for unit charges at y_j about a source centre z_S and a target centre z_T:
+//! * P2M: M_n^m = Σ_j conj(I_n^m(y_j − z_S)), and φ(x) = Σ M_n^m·O_n^m(x − z_S);
+//! * M2M (child C to parent P, d = z_C − z_P): M'_n^m = Σ_{k,l} M_k^l·conj(I_{n−k}^{m−l}(d));
+//! * M2L (R = z_T − z_S): L_k^l = (−1)^{k+l} Σ_{n ≤ p−k, m} M_n^m·O_{n+k}^{m−l}(R), and
+//!   φ(x) = Σ L_k^l·I_k^l(x − z_T);
+//! * L2L (e = z_C − z_T): L'_k^l = Σ_{n ≥ k, m} L_n^m·I_{n−k}^{m−l}(e);
+//! * L2P: φ as above and ∇φ = (Re G, −Im G, G_z) with G_z = Σ L_n^m I_{n−1}^m,
+//!   G = Σ L_n^m I_{n−1}^{m−1} (the degree-1 terms of the local shifted to x).
+//!
+//! Unlike Cartesian Taylor terms these carry no traces to cancel: no rounding floor at large p.
+
+use super::expansion::{Lane, LANES};
+
+/// Index of (n, m ≥ 0) in the stored triangle.
+#[inline(always)]
+pub fn tri(n: usize, m: usize) -> usize {
+    n * (n + 1) / 2 + m
+}
+
+/// Index of (n, −n ≤ m ≤ n) in a full square layout.
+#[inline(always)]
+fn sq(n: usize, m: isize) -> usize {
+    (n * n + n) as usize + m as usize
+}
+
+/// Expansions of degree p: `len()` f64s each, the real parts of the stored triangle then
+/// its imaginary parts.
+#[derive(Clone, Debug)]
+pub struct Harmonic {
+    pub p: usize,
+    /// Stored complex coefficients (m ≥ 0): (p+1)(p+2)/2.
+    pub nc: usize,
+}
+
+impl Harmonic {
+    pub fn new(p: usize) -> Harmonic {
+        assert!((1..=40).contains(&p));
+        Harmonic {
+            p,
+            nc: (p + 1) * (p + 2) / 2,
+        }
+    }
+
+    /// f64s per expansion.
+    pub fn len(&self) -> usize {
+        2 * self.nc
+    }
+
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// I_n^m(v) for n ≤ `p`, m ≥ 0, into `re` and `im` (each ≥ tri(p, p) + 1).
+    #[inline]
+    pub fn regular(p: usize, v: [f64; 3], re: &mut [f64], im: &mut [f64]) {
+        let [x, y, z] = v;
+        let r2 = x * x + y * y + z * z;
+        re[0] = 1.0;
+        im[0] = 0.0;
+        for m in 1..=p {
+            let (a, b) = (tri(m - 1, m - 1), tri(m, m));
+            let s = 1.0 / (2 * m) as f64;
+            re[b] = (re[a] * x - im[a] * y) * s;
+            im[b] = (re[a] * y + im[a] * x) * s;
+        }
+        for m in 0..p {
+            for n in m + 1..=p {
+                let inv = 1.0 / ((n - m) * (n + m)) as f64;
+                let a = tri(n - 1, m);
+                let c = (2 * n - 1) as f64 * z;
+                let (mut vr, mut vi) = (c * re[a], c * im[a]);
+                if n >= m + 2 {
+                    let b = tri(n - 2, m);
+                    vr -= r2 * re[b];
+                    vi -= r2 * im[b];
+                }
+                re[tri(n, m)] = vr * inv;
+                im[tri(n, m)] = vi * inv;
+            }
+        }
+    }
+
+    /// O_n^m(v) for n ≤ `p`, m ≥ 0 (v ≠ 0).
+    pub fn irregular(p: usize, v: [f64; 3], re: &mut [f64], im: &mut [f64]) {
+        let [x, y, z] = v;
+        let r2 = x * x + y * y + z * z;
+        let inv_r2 = 1.0 / r2;
+        re[0] = r2.sqrt().recip();
+        im[0] = 0.0;
+        for m in 1..=p {
+            let (a, b) = (tri(m - 1, m - 1), tri(m, m));
+            let s = (2 * m - 1) as f64 * inv_r2;
+            re[b] = (re[a] * x - im[a] * y) * s;
+            im[b] = (re[a] * y + im[a] * x) * s;
+        }
+        for m in 0..p {
+            for n in m + 1..=p {
+                let a = tri(n - 1, m);
+                let c = (2 * n - 1) as f64 * z;
+                let (mut vr, mut vi) = (c * re[a], c * im[a]);
+                if n >= m + 2 {
+                    let b = tri(n - 2, m);
+                    let d = ((n - 1 + m) * (n - 1 - m)) as f64;
+                    vr -= d * re[b];
+                    vi -= d * im[b];
+                }
+                re[tri(n, m)] = vr * inv_r2;
+                im[tri(n, m)] = vi * inv_r2;
+            }
+        }
+    }
+
+    /// Adds the multipole of a unit charge at offset v = y − z_S.
+    pub fn p2m(&self, v: [f64; 3], mom: &mut [f64], scratch: &mut [f64]) {
+        let nc = self.nc;
+        let (re, im) = scratch.split_at_mut(nc);
+        Harmonic::regular(self.p, v, re, im);
+        for t in 0..nc {
+            mom[t] += re[t];
+            mom[nc + t] -= im[t];
+        }
+    }
+
+    /// Writes the stored expansion (re, im) into the full layout (fr, fi), degrees ≤ p.
+    fn full(&self, re: &[f64], im: &[f64], fr: &mut [f64], fi: &mut [f64]) {
+        for n in 0..=self.p {
+            for m in -(n as isize)..=n as isize {
+                let (a, b) = get(re, im, n, m);
+                fr[sq(n, m)] = a;
+                fi[sq(n, m)] = b;
+            }
+        }
+    }
+
+    /// Scratch f64s for [`Harmonic::m2m`] and [`Harmonic::l2l`].
+    pub fn shift_scratch(&self) -> usize {
+        2 * self.nc + 4 * self.full_len()
+    }
+
+    /// Adds the child's multipole `mc` shifted by d = z_C − z_P to `mp`; `scratch` holds
+    /// [`Harmonic::shift_scratch`] f64s.
+    pub fn m2m(&self, mc: &[f64], d: [f64; 3], mp: &mut [f64], scratch: &mut [f64]) {
+        let (p, nc, nf) = (self.p, self.nc, self.full_len());
+        let (ire, rest) = scratch.split_at_mut(nc);
+        let (iim, rest) = rest.split_at_mut(nc);
+        let (ir, rest) = rest.split_at_mut(nf);
+        let (ii, rest) = rest.split_at_mut(nf);
+        let (mr, rest) = rest.split_at_mut(nf);
+        let (mi, _) = rest.split_at_mut(nf);
+        Harmonic::regular(p, d, ire, iim);
+        self.full(ire, iim, ir, ii);
+        self.full(&mc[..nc], &mc[nc..], mr, mi);
+        for n in 0..=p {
+            for m in 0..=n as isize {
+                let (mut sr, mut si) = (0.0, 0.0);
+                for k in 0..=n {
+                    // |l| ≤ k and |m − l| ≤ n − k.
+                    let j = (n - k) as isize;
+                    let (lo, hi) = ((-(k as isize)).max(m - j), (k as isize).min(m + j));
+                    for l in lo..=hi {
+                        let (ar, ai) = (mr[sq(k, l)], mi[sq(k, l)]);
+                        // conj(I_{n−k}^{m−l}(d))
+                        let q = sq(n - k, m - l);
+                        let (br, bi) = (ir[q], -ii[q]);
+                        sr += ar * br - ai * bi;
+                        si += ar * bi + ai * br;
+                    }
+                }
+                let t = tri(n, m as usize);
+                mp[t] += sr;
+                mp[nc + t] += si;
+            }
+        }
+    }
+
+    /// Adds the parent's local `lp` shifted by e = z_C − z_T to `lc`; `scratch` holds
+    /// [`Harmonic::shift_scratch`] f64s.
+    pub fn l2l(&self, lp: &[f64], e: [f64; 3], lc: &mut [f64], scratch: &mut [f64]) {
+        let (p, nc, nf) = (self.p, self.nc, self.full_len());
+        let (ire, rest) = scratch.split_at_mut(nc);
+        let (iim, rest) = rest.split_at_mut(nc);
+        let (ir, rest) = rest.split_at_mut(nf);
+        let (ii, rest) = rest.split_at_mut(nf);
+        let (lr, rest) = rest.split_at_mut(nf);
+        let (li, _) = rest.split_at_mut(nf);
+        Harmonic::regular(p, e, ire, iim);
+        self.full(ire, iim, ir, ii);
+        self.full(&lp[..nc], &lp[nc..], lr, li);
+        for k in 0..=p {
+            for l in 0..=k as isize {
+                let (mut sr, mut si) = (0.0, 0.0);
+                for n in k..=p {
+                    // |m| ≤ n and |m − l| ≤ n − k.
+                    let j = (n - k) as isize;
+                    let (lo, hi) = ((-(n as isize)).max(l - j), (n as isize).min(l + j));
+                    for m in lo..=hi {
+                        let (ar, ai) = (lr[sq(n, m)], li[sq(n, m)]);
+                        let q = sq(n - k, m - l);
+                        let (br, bi) = (ir[q], ii[q]);
+                        sr += ar * br - ai * bi;
+                        si += ar * bi + ai * br;
+                    }
+                }
+                let t = tri(k, l as usize);
+                lc[t] += sr;
+                lc[nc + t] += si;
+            }
+        }
+    }
+
+    /// φ and ∇φ of the local `l` at offset u = x − z_T (before the kernel's constant).
+    #[inline]
+    pub fn l2p(&self, l: &[f64], u: [f64; 3], scratch: &mut [f64]) -> (f64, [f64; 3]) {
+        let (p, nc) = (self.p, self.nc);
+        let (ire, iim) = scratch.split_at_mut(nc);
+        Harmonic::regular(p, u, ire, iim);
+        let (lr, li) = l.split_at(nc);
+        // φ = Σ_n L_n^0 I_n^0 + 2 Re Σ_{m>0} L_n^m I_n^m.
+        let mut phi = 0.0;
+        // G_z = Σ_{n ≥ 1} L_n^0 I_{n−1}^0 + 2 Re Σ_{0<m<n} L_n^m I_{n−1}^m.
+        let mut gz = 0.0;
+        // G = Σ_{n ≥ 1} Σ_{m=−n}^{n} L_n^m I_{n−1}^{m−1}.
+        let (mut gr, mut gi) = (0.0, 0.0);
+        for n in 0..=p {
+            let t0 = tri(n, 0);
+            phi += lr[t0] * ire[t0];
+            let mut s = 0.0;
+            for m in 1..=n {
+                let t = t0 + m;
+                s += lr[t] * ire[t] - li[t] * iim[t];
+            }
+            phi += 2.0 * s;
+            if n == 0 {
+                continue;
+            }
+            let u0 = tri(n - 1, 0);
+            gz += lr[t0] * ire[u0];
+            let mut s = 0.0;
+            for m in 1..n {
+                s += lr[t0 + m] * ire[u0 + m] - li[t0 + m] * iim[u0 + m];
+            }
+            gz += 2.0 * s;
+            for m in 2 - n as isize..=n as isize {
+                let (ar, ai) = get(lr, li, n, m);
+                let (br, bi) = get(ire, iim, n - 1, m - 1);
+                gr += ar * br - ai * bi;
+                gi += ar * bi + ai * br;
+            }
+        }
+        (phi, [gr, -gi, gz])
+    }
+
+    /// Scratch (Lane vectors) for [`Harmonic::m2l_batch`]: the sources' multipoles and
+    /// their O's in full (n, −n..n) layout, re and im.
+    pub fn full_len(&self) -> usize {
+        (self.p + 1) * (self.p + 1)
+    }
+
+    /// Writes a stored expansion `mom` into lane `lane` of the full layout (mr, mi).
+    pub fn spread(&self, mom: &[f64], lane: usize, mr: &mut [Lane], mi: &mut [Lane]) {
+        let (re, im) = mom.split_at(self.nc);
+        for n in 0..=self.p {
+            for m in -(n as isize)..=n as isize {
+                let (a, b) = get(re, im, n, m);
+                mr[sq(n, m)][lane] = a;
+                mi[sq(n, m)][lane] = b;
+            }
+        }
+    }
+
+    /// M2L of one batch of `LANES` sources (multipoles spread into `mr`, `mi`; offsets
+    /// R = z_T − z_S per lane, nonzero), to degree `p` ≤ self.p (terms n + k ≤ p),
+    /// accumulated lane by lane into the stored-layout `acc_r`, `acc_i` (nc each).
+    /// `or_`, `oi` are scratch (full_len each).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub fn m2l_batch(
+        &self,
+        p: usize,
+        r: &[Lane; 3],
+        mr: &[Lane],
+        mi: &[Lane],
+        or_: &mut [Lane],
+        oi: &mut [Lane],
+        acc_r: &mut [Lane],
+        acc_i: &mut [Lane],
+    ) {
+        debug_assert!(p <= self.p);
+        // O_n^m(R) per lane, m ≥ 0 by the recurrence, straight into the full layout.
+        let mut r2 = [0.0; LANES];
+        let mut inv_r2 = [0.0; LANES];
+        for l in 0..LANES {
+            r2[l] = r[0][l] * r[0][l] + r[1][l] * r[1][l] + r[2][l] * r[2][l];
+            inv_r2[l] = 1.0 / r2[l];
+            or_[0][l] = r2[l].sqrt().recip();
+            oi[0][l] = 0.0;
+        }
+        for m in 1..=p {
+            let (a, b) = (sq(m - 1, (m - 1) as isize), sq(m, m as isize));
+            let s = (2 * m - 1) as f64;
+            for l in 0..LANES {
+                let (ar, ai) = (or_[a][l], oi[a][l]);
+                or_[b][l] = (ar * r[0][l] - ai * r[1][l]) * s * inv_r2[l];
+                oi[b][l] = (ar * r[1][l] + ai * r[0][l]) * s * inv_r2[l];
+            }
+        }
+        for m in 0..p {
+            for n in m + 1..=p {
+                let a = sq(n - 1, m as isize);
+                let t = sq(n, m as isize);
+                let c = (2 * n - 1) as f64;
+                if n >= m + 2 {
+                    let b = sq(n - 2, m as isize);
+                    let d = ((n - 1 + m) * (n - 1 - m)) as f64;
+                    for l in 0..LANES {
+                        let z = c * r[2][l];
+                        or_[t][l] = (z * or_[a][l] - d * or_[b][l]) * inv_r2[l];
+                        oi[t][l] = (z * oi[a][l] - d * oi[b][l]) * inv_r2[l];
+                    }
+                } else {
+                    for l in 0..LANES {
+                        let z = c * r[2][l];
+                        or_[t][l] = z * or_[a][l] * inv_r2[l];
+                        oi[t][l] = z * oi[a][l] * inv_r2[l];
+                    }
+                }
+            }
+        }
+        for n in 1..=p {
+            for m in 1..=n {
+                let s = if m % 2 == 0 { 1.0 } else { -1.0 };
+                let (a, b) = (sq(n, m as isize), sq(n, -(m as isize)));
+                for l in 0..LANES {
+                    or_[b][l] = s * or_[a][l];
+                    oi[b][l] = -s * oi[a][l];
+                }
+            }
+        }
+        // L_k^l = (−1)^{k+l} Σ_{n ≤ p−k} Σ_m M_n^m O_{n+k}^{m−l}: m runs contiguously in both.
+        for k in 0..=p {
+            for lo in 0..=k {
+                let mut sr = [0.0; LANES];
+                let mut si = [0.0; LANES];
+                for n in 0..=p - k {
+                    let j = n + k;
+                    let ma = n * n;
+                    let oa = j * j + j - lo - n;
+                    let len = 2 * n + 1;
+                    let (mrn, min) = (&mr[ma..ma + len], &mi[ma..ma + len]);
+                    let (orn, oin) = (&or_[oa..oa + len], &oi[oa..oa + len]);
+                    for q in 0..len {
+                        let (a, b, c, d) = (&mrn[q], &min[q], &orn[q], &oin[q]);
+                        for l in 0..LANES {
+                            sr[l] += a[l] * c[l] - b[l] * d[l];
+                            si[l] += a[l] * d[l] + b[l] * c[l];
+                        }
+                    }
+                }
+                let t = tri(k, lo);
+                let s = if (k + lo) % 2 == 0 { 1.0 } else { -1.0 };
+                for l in 0..LANES {
+                    acc_r[t][l] += s * sr[l];
+                    acc_i[t][l] += s * si[l];
+                }
+            }
+        }
+    }
+}
+
+/// X_n^m from the stored triangle, any −n ≤ m ≤ n.
+#[inline(always)]
+fn get(re: &[f64], im: &[f64], n: usize, m: isize) -> (f64, f64) {
+    let t = tri(n, m.unsigned_abs());
+    if m >= 0 {
+        (re[t], im[t])
+    } else if m % 2 == 0 {
+        (re[t], -im[t])
+    } else {
+        (-re[t], im[t])
+    }
+}
