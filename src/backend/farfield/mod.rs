@@ -6,9 +6,10 @@
 //!   ([`tree`]); interaction lists by a dual-tree traversal with the opening test
 //!   r_T + r_S < θ·d (radii about each box's own points, which on the sphere are far
 //!   tighter than the box).
-//! * Cartesian Taylor multipole and local expansions of order p for any α
-//!   ([`expansion`]): one scheme for every kernel, so Riesz costs what Coulomb does (only
-//!   the near field's pair terms differ).
+//! * Coulomb (α = 1): solid-harmonic multipole and local expansions of degree p
+//!   ([`harmonic`]), θ = 0.4. Any other α: Cartesian Taylor expansions of order p
+//!   ([`expansion`]), θ = 0.25 (as accurate at equal p, but O(p⁶) per M2L, rounding near
+//!   3e-10).
 //! * The near field (leaf pairs that fail the test) on the f64 SIMD pair terms of
 //!   `cpu-f64-simd` ([`near`]).
 //! * Every sum in a fixed order (per target box and leaf, whatever thread runs it): the bits
