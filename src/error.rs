@@ -76,6 +76,10 @@ pub enum Setting {
     Moves,
     Temperature,
     SearchStop,
+    /// The points of a Tammes polish.
+    TammesPoints,
+    /// The Riesz exponents of the Tammes continuation.
+    TammesStages,
 }
 
 impl std::fmt::Display for Setting {
@@ -94,6 +98,8 @@ impl std::fmt::Display for Setting {
             Setting::Moves => "the move list",
             Setting::Temperature => "the temperature factor",
             Setting::SearchStop => "a search",
+            Setting::TammesPoints => "the points",
+            Setting::TammesStages => "the Tammes continuation's exponents",
         })
     }
 }

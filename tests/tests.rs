@@ -22,5 +22,6 @@ mod potentials;
 mod qmc;
 mod reliability;
 mod search;
+mod tammes;
 mod view;
 mod voronoi_exact;

@@ -250,6 +250,8 @@ pub fn explain(e: Error) -> anyhow::Error {
         Setting::Moves => "--moves",
         Setting::Temperature => "--temperature",
         Setting::SearchStop => "search",
+        Setting::TammesPoints => "the input points",
+        Setting::TammesStages => "--stages",
     };
     let msg = match &e {
         Error::Potential(p) => match p {

@@ -338,6 +338,7 @@ fn search_and_report(
         moves: o.moves.clone(),
         temperature: o.temperature,
         reset: o.reset,
+        tammes: None,
     };
     let progress = Progress {
         bar: (!o.quiet).then(|| {

@@ -17,7 +17,9 @@
 //! is always a finished quench.
 
 pub mod fingerprint;
+pub mod lp;
 pub mod moves;
+pub mod tammes;
 
 pub use fingerprint::{Fingerprint, Minima, Minimum};
 pub use moves::{Move, MoveStats};
@@ -60,6 +62,10 @@ pub struct Options {
     /// After this many hops without lowering its best, a walker starts again from a fresh
     /// random start (0: never).
     pub reset: usize,
+    /// Search for the Tammes optimum instead of the backend's energy minimum: each quench
+    /// is [`tammes::quench`] (its own continuation backends) and a minimum's "energy" is
+    /// −d_min, so lower is still better.
+    pub tammes: Option<tammes::Options>,
 }
 
 impl Default for Options {
@@ -76,6 +82,7 @@ impl Default for Options {
             moves: Move::DEFAULT.to_vec(),
             temperature: 1.0,
             reset: 50,
+            tammes: None,
         }
     }
 }
@@ -369,7 +376,11 @@ fn walk(
     observer: &dyn Observer,
 ) -> Result<Walk> {
     let mut backend = backends()?;
-    let pot = backend.potential();
+    let mut stages = match &opts.tammes {
+        Some(t) => tammes::stage_backends(t, start.len())?,
+        None => Vec::new(),
+    };
+    let pot = stages.last().map_or(backend.potential(), |b| b.potential());
     // Walker w's stream: the seed and w, mixed so neighbouring seeds share nothing.
     let mut rng = ChaCha8Rng::seed_from_u64(
         opts.seed
@@ -392,12 +403,22 @@ fn walk(
         stop: Stop::MaxHops,
         unfinished: None,
     };
-    let quench = |x: &PointSet, b: &mut dyn Backend| -> Result<Option<(PointSet, f64)>> {
+    let quench = |x: &PointSet,
+                  b: &mut dyn Backend,
+                  stages: &mut [Box<dyn Backend>]|
+     -> Result<Option<(PointSet, f64)>> {
         let mut stop = QuenchStop {
             shared,
             opts,
             observer,
         };
+        if let Some(t) = &opts.tammes {
+            let Some(p) = tammes::quench(x, stages, t, &mut stop)? else {
+                return Ok(None);
+            };
+            shared.quenches.fetch_add(1, Ordering::Relaxed);
+            return Ok(Some((p.points, -p.min_distance)));
+        }
         let out = optimize::optimize_observed(x, b, &quench_opts, &mut stop)?;
         if out.reason == StopReason::Interrupted {
             return Ok(None);
@@ -411,7 +432,7 @@ fn walk(
     } else {
         fresh(&mut rng)?
     };
-    let Some((mut cur, mut e_cur)) = quench(&first, backend.as_mut())? else {
+    let Some((mut cur, mut e_cur)) = quench(&first, backend.as_mut(), &mut stages)? else {
         walk.unfinished = Some(first);
         walk.stop = Stop::Interrupted;
         return Ok(walk);
@@ -450,7 +471,7 @@ fn walk(
         // A draw for the Metropolis test, taken whatever the outcome: the stream stays the
         // same whether or not the test needs it.
         let u: f64 = rng.random();
-        let Some((x, e)) = quench(&trial, backend.as_mut())? else {
+        let Some((x, e)) = quench(&trial, backend.as_mut(), &mut stages)? else {
             walk.stop = Stop::Interrupted;
             break;
         };

@@ -1,0 +1,421 @@
+//! Tammes: N points on the sphere with the largest possible minimum distance.
+//!
+//! A smooth potential only approaches a max-min optimum (Riesz s = 80 ends 0.1–0.3° short),
+//! so a quench here is two steps:
+//! 1. a Riesz continuation: L-BFGS minima of (r0/r)^s (V3, the Riesz s-energy scaled so
+//!    large s does not overflow) for s rising through [`Options::stages`] (24, then 80), each
+//!    from the last; this finds the basin;
+//! 2. an exact max-min polish ([`polish`]): sequential linear programming on the pairs that
+//!    can be active. At points x with D = min |x_i − x_j|², move every point in its tangent
+//!    plane by δ·(E_i z_i), |z|∞ ≤ 1 (a trust region of radius δ), maximising u subject to
+//!    the linearised |x_i − x_j|² ≥ D + δ u for every pair that could bind; accept the step
+//!    if the true minimum grew, and adapt δ. At a vertex optimum (the usual, rigid case)
+//!    this converges quadratically.
+//!
+//! The polish stops as converged when the linear program finds no ascent within f64
+//! (δ·u ≤ 1e-15·D) and its duals certify the KKT conditions: λ ≥ 0 on the active pairs,
+//! Σλ = 1, and the tangential part of Σ λ_k ∇|x_i − x_j|² below [`KKT_TOL`] (relative to
+//! 2·d_min) at every point. That is first-order stationarity of the max-min problem, not
+//! global optimality (which [`crate::search`] hunts for).
+
+use super::lp;
+use crate::backend::{self, Backend, BackendKind};
+use crate::error::{Error, Result, Setting};
+use crate::optimize;
+use crate::points::PointSet;
+use crate::potential::{Kind, Potential};
+use glam::DVec3;
+
+/// KKT residual below which a polished set counts as stationary: max over points of the
+/// tangential |Σ λ_k ∇ d_k²| / (2 d_min), with Σ λ = 1.
+pub const KKT_TOL: f64 = 1e-9;
+
+/// The Riesz exponents of the continuation when none are given.
+///
+/// Measured on 40 random starts each (polished): N = 13 reaches the optimum from 5 with
+/// [24, 80], 2 with [80], 3 with the polish alone; N = 50 from 9 with [24, 80] and from none
+/// with [80], [200] or the polish alone (which also takes 6× longer). A low first stage
+/// (s = 6) sends every start into the same basin (N = 13: always 56.483°).
+pub const DEFAULT_STAGES: [f64; 2] = [24.0, 80.0];
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Riesz exponents s of the continuation, in order (V3 with α = s).
+    pub stages: Vec<f64>,
+    /// Each stage's L-BFGS (restarts, hessian and escapes are not used).
+    pub quench: optimize::Options,
+    /// Where the continuation's energies are computed.
+    pub backend: BackendKind,
+    /// Linear programs of the polish at most.
+    pub max_iterations: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            stages: DEFAULT_STAGES.to_vec(),
+            quench: optimize::Options {
+                gtol: 1e-5,
+                max_steps: 20_000,
+                ..optimize::Options::default()
+            },
+            backend: BackendKind::CpuF64Simd,
+            max_iterations: 2000,
+        }
+    }
+}
+
+/// Why a polish ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolishStop {
+    /// No ascent within f64 and the KKT residual ≤ [`KKT_TOL`].
+    Converged,
+    /// No ascent within f64 (or the trust region shrank to nothing) but the KKT residual is
+    /// above the tolerance.
+    Stalled,
+    /// The iteration limit came first.
+    MaxIterations,
+}
+
+impl std::fmt::Display for PolishStop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            PolishStop::Converged => "converged",
+            PolishStop::Stalled => "stalled",
+            PolishStop::MaxIterations => "max-iterations",
+        })
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Polished {
+    pub points: PointSet,
+    /// The minimum chord |x_i − x_j| (f64, all pairs).
+    pub min_distance: f64,
+    pub stop: PolishStop,
+    /// Linear programs solved.
+    pub iterations: usize,
+    /// The KKT residual at the end (see [`KKT_TOL`]).
+    pub kkt_residual: f64,
+    /// Pairs within 1e-9 (relative) of the minimum distance at the end.
+    pub active_pairs: usize,
+    /// Points in no active pair (free to move: "rattlers").
+    pub rattlers: usize,
+}
+
+impl Polished {
+    /// The minimum angular separation in degrees.
+    pub fn angle_degrees(&self) -> f64 {
+        angle_degrees(self.min_distance)
+    }
+}
+
+/// The angle in degrees subtended by a chord of length `d`.
+pub fn angle_degrees(d: f64) -> f64 {
+    (2.0 * (d / 2.0).clamp(-1.0, 1.0).asin()).to_degrees()
+}
+
+/// The chord of an angle in degrees.
+pub fn chord(angle_degrees: f64) -> f64 {
+    2.0 * (angle_degrees.to_radians() / 2.0).sin()
+}
+
+/// The smallest squared chord over all pairs (f64, brute force).
+pub fn min_distance_sq(points: &[DVec3]) -> f64 {
+    let mut m = f64::INFINITY;
+    for (i, a) in points.iter().enumerate() {
+        for b in &points[i + 1..] {
+            m = m.min(a.distance_squared(*b));
+        }
+    }
+    m
+}
+
+/// The minimum chord of a set.
+pub fn min_distance(points: &PointSet) -> f64 {
+    min_distance_sq(&points.points).sqrt()
+}
+
+/// An orthonormal basis of the tangent plane at unit `x`.
+fn tangent_basis(x: DVec3) -> (DVec3, DVec3) {
+    let a = x.abs();
+    let axis = if a.x <= a.y && a.x <= a.z {
+        DVec3::X
+    } else if a.y <= a.z {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    let e1 = x.cross(axis).normalize();
+    (e1, x.cross(e1))
+}
+
+/// The linear program at `x` with trust radius `delta`: its pairs, solution, and D.
+struct Step {
+    pairs: Vec<(usize, usize)>,
+    sol: lp::Solution,
+}
+
+fn solve_step(x: &[DVec3], basis: &[(DVec3, DVec3)], d2min: f64, delta: f64) -> Step {
+    let n = x.len();
+    let dmin = d2min.sqrt();
+    // A pair can bind only if its slack r_k = (d_k² − D)/δ is within |a_k|₁ + max u of 0;
+    // |a_k|₁ ≤ 4√2 d_k and u ≤ 4√2 d_min, so 6 (d_min + d_k) bounds both.
+    let mut pairs = Vec::new();
+    let mut rows = Vec::new();
+    let mut rhs = Vec::new();
+    let cols = 1 + 4 * n;
+    for i in 0..n {
+        for j in i + 1..n {
+            let d2 = x[i].distance_squared(x[j]);
+            let dk = d2.sqrt();
+            let r = (d2 - d2min).max(0.0) / delta;
+            if r > 6.0 * (dmin + dk) {
+                continue;
+            }
+            // |x_i + δE_i z_i − x_j − δE_j z_j|² ≈ d² + 2δ (x_i − x_j)·(E_i z_i − E_j z_j).
+            let g = 2.0 * (x[i] - x[j]);
+            let gi = [g.dot(basis[i].0), g.dot(basis[i].1)];
+            let gj = [g.dot(basis[j].0), g.dot(basis[j].1)];
+            let mut row = vec![0.0; cols];
+            row[0] = 1.0;
+            for c in 0..2 {
+                // z = p − q, columns 1 + 4i + c (p) and 1 + 4i + 2 + c (q).
+                row[1 + 4 * i + c] = -gi[c];
+                row[1 + 4 * i + 2 + c] = gi[c];
+                row[1 + 4 * j + c] = gj[c];
+                row[1 + 4 * j + 2 + c] = -gj[c];
+            }
+            rows.push(row);
+            rhs.push(r);
+            pairs.push((i, j));
+        }
+    }
+    let mut cost = vec![0.0; cols];
+    cost[0] = 1.0;
+    let mut upper = vec![1.0; cols];
+    upper[0] = f64::INFINITY;
+    let sol = lp::maximize(&cost, &rows, &rhs, &upper);
+    Step { pairs, sol }
+}
+
+/// The moved points of a step.
+fn apply(x: &[DVec3], basis: &[(DVec3, DVec3)], z: &[f64], delta: f64) -> Vec<DVec3> {
+    x.iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let zi = [z[1 + 4 * i] - z[3 + 4 * i], z[2 + 4 * i] - z[4 + 4 * i]];
+            (p + delta * (zi[0] * basis[i].0 + zi[1] * basis[i].1)).normalize()
+        })
+        .collect()
+}
+
+/// The KKT residual of duals `lambda` on `pairs` at `x`: max over points of the tangential
+/// |Σ λ_k ∇_i d_k²| / (2 d_min), the λ normalised to Σ = 1.
+fn kkt_residual(x: &[DVec3], pairs: &[(usize, usize)], lambda: &[f64], dmin: f64) -> f64 {
+    let total: f64 = lambda.iter().sum();
+    if total <= 0.0 {
+        return f64::INFINITY;
+    }
+    let mut g = vec![DVec3::ZERO; x.len()];
+    for (&(i, j), &l) in pairs.iter().zip(lambda) {
+        let d = 2.0 * (x[i] - x[j]) * (l / total);
+        g[i] += d;
+        g[j] -= d;
+    }
+    x.iter()
+        .zip(&g)
+        .map(|(p, gi)| (*gi - p.dot(*gi) * *p).length())
+        .fold(0.0, f64::max)
+        / (2.0 * dmin)
+}
+
+/// Polishes `start` to a max-min stationary point (see the module notes).
+pub fn polish(start: &PointSet, max_iterations: usize) -> Result<Polished> {
+    if start.len() < 3 {
+        return Err(Error::TooFewPoints {
+            what: "a Tammes polish",
+            min: 3,
+            got: start.len(),
+        });
+    }
+    let mut x: Vec<DVec3> = start.points.iter().map(|p| p.normalize()).collect();
+    let mut d2 = min_distance_sq(&x);
+    if !(d2 > 0.0) {
+        return Err(Error::Setting {
+            name: Setting::TammesPoints,
+            rule: "must be distinct for a Tammes polish",
+            value: "two coincide".into(),
+        });
+    }
+    let mut delta = 0.05 * d2.sqrt();
+    let mut stop = PolishStop::MaxIterations;
+    let mut iterations = 0;
+    let mut last: Option<Step> = None;
+    while iterations < max_iterations {
+        let basis: Vec<_> = x.iter().map(|&p| tangent_basis(p)).collect();
+        let step = solve_step(&x, &basis, d2, delta);
+        iterations += 1;
+        let predicted = delta * step.sol.objective;
+        if predicted <= 1e-15 * d2 {
+            last = Some(step);
+            stop = PolishStop::Converged;
+            break;
+        }
+        let y = apply(&x, &basis, &step.sol.x, delta);
+        let d2_new = min_distance_sq(&y);
+        let gain = d2_new - d2;
+        // The largest move used, as a fraction of δ: a step inside the region needs no
+        // larger region.
+        let used = (0..x.len())
+            .map(|i| {
+                let z = &step.sol.x;
+                (z[1 + 4 * i] - z[3 + 4 * i])
+                    .abs()
+                    .max((z[2 + 4 * i] - z[4 + 4 * i]).abs())
+            })
+            .fold(0.0, f64::max);
+        if gain > 0.0 {
+            x = y;
+            d2 = d2_new;
+            if gain >= 0.5 * predicted && used > 0.99 {
+                delta = (2.0 * delta).min(0.2 * d2.sqrt());
+            } else if gain < 0.25 * predicted {
+                delta *= 0.5;
+            }
+            last = None;
+        } else {
+            delta *= 0.25;
+            last = Some(step);
+        }
+        if delta < 1e-15 {
+            stop = PolishStop::Stalled;
+            break;
+        }
+    }
+    // The duals of a linear program at the final points (solved again if the last was not).
+    let step = match last {
+        Some(s) => s,
+        None => {
+            let basis: Vec<_> = x.iter().map(|&p| tangent_basis(p)).collect();
+            solve_step(&x, &basis, d2, delta.max(1e-9))
+        }
+    };
+    let dmin = d2.sqrt();
+    let kkt = kkt_residual(&x, &step.pairs, &step.sol.duals, dmin);
+    if stop == PolishStop::Converged && !(kkt <= KKT_TOL) {
+        stop = PolishStop::Stalled;
+    }
+    let mut touched = vec![false; x.len()];
+    let mut active = 0;
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            if x[i].distance_squared(x[j]) <= d2 * (1.0 + 1e-9) {
+                active += 1;
+                touched[i] = true;
+                touched[j] = true;
+            }
+        }
+    }
+    Ok(Polished {
+        points: PointSet::new(x),
+        min_distance: dmin,
+        stop,
+        iterations,
+        kkt_residual: kkt,
+        active_pairs: active,
+        rattlers: touched.iter().filter(|t| !**t).count(),
+    })
+}
+
+/// The potential of a continuation stage: V3 with α = s (the Riesz s-energy, scaled by
+/// r0^s so that large s stays in range).
+pub fn stage_potential(s: f64, n: usize) -> Result<Potential> {
+    Ok(Potential::new(Kind::V3, Some(s), None, n)?)
+}
+
+/// One backend per continuation stage.
+pub fn stage_backends(opts: &Options, n: usize) -> Result<Vec<Box<dyn Backend>>> {
+    opts.stages
+        .iter()
+        .map(|&s| backend::make(opts.backend, stage_potential(s, n)?))
+        .collect()
+}
+
+/// A Tammes quench: the continuation over `backends` (one per stage), then the polish.
+/// None when the observer stopped it.
+pub fn quench(
+    start: &PointSet,
+    backends: &mut [Box<dyn Backend>],
+    opts: &Options,
+    observer: &mut dyn optimize::Observer,
+) -> Result<Option<Polished>> {
+    check(opts)?;
+    let quench_opts = optimize::Options {
+        restarts: 1,
+        hessian: false,
+        escapes: 0,
+        ..opts.quench.clone()
+    };
+    let mut x = start.clone();
+    for b in backends.iter_mut() {
+        let out = optimize::optimize_observed(&x, b.as_mut(), &quench_opts, observer)?;
+        if out.reason == optimize::StopReason::Interrupted {
+            return Ok(None);
+        }
+        x = out.points;
+    }
+    if observer.stop_requested() {
+        return Ok(None);
+    }
+    polish(&x, opts.max_iterations).map(Some)
+}
+
+fn check(opts: &Options) -> Result<()> {
+    if let Some(&s) = opts.stages.iter().find(|s| !(s.is_finite() && **s > 0.0)) {
+        return Err(Error::Setting {
+            name: Setting::TammesStages,
+            rule: "must be finite exponents > 0",
+            value: s.to_string(),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn octahedron() -> PointSet {
+        PointSet::new(vec![
+            DVec3::X,
+            -DVec3::X,
+            DVec3::Y,
+            -DVec3::Y,
+            DVec3::Z,
+            -DVec3::Z,
+        ])
+    }
+
+    #[test]
+    fn a_perturbed_octahedron_polishes_back_to_90_degrees() {
+        let p = PointSet::from_directions(
+            octahedron()
+                .points
+                .iter()
+                .enumerate()
+                .map(|(i, v)| *v + 0.03 * DVec3::new((i as f64).sin(), (i as f64 * 2.0).cos(), 0.3)),
+        );
+        let out = polish(&p, 200).unwrap();
+        assert_eq!(out.stop, PolishStop::Converged, "{out:?}");
+        assert!((out.angle_degrees() - 90.0).abs() < 1e-9, "{}", out.angle_degrees());
+        assert_eq!(out.active_pairs, 12);
+    }
+
+    #[test]
+    fn angles_and_chords_invert() {
+        assert!((angle_degrees(2f64.sqrt()) - 90.0).abs() < 1e-12);
+        assert!((chord(60.0) - 1.0).abs() < 1e-15);
+    }
+}

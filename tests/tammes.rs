@@ -1,0 +1,68 @@
+//! Tammes: the max-min polish and the search for the largest minimum distance.
+
+use crate::common;
+
+use std::time::Instant;
+use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::measure::symmetry::{default_tolerance, point_group};
+use unisphere::potential::Potential;
+use unisphere::search::{self, tammes};
+use unisphere::{generate, PointSet};
+
+/// Proven optima (Fejes Tóth, Schütte–van der Waerden, Danzer, Böröczky, Musin–Tarasov), in
+/// degrees, as Sloane's table of spherical codes lists them (7 decimals), with the point group where the
+/// optimum is unique (N = 5 and 11 have a free point).
+const KNOWN: [(usize, f64, Option<&str>); 11] = [
+    (4, 109.471_220_6, Some("Td")),
+    (5, 90.0, None),
+    (6, 90.0, Some("Oh")),
+    (7, 77.869_542_1, Some("C3v")),
+    (8, 74.858_492_2, Some("D4d")),
+    (9, 70.528_779_4, Some("D3h")),
+    (10, 66.146_822_0, None),
+    (11, 63.434_948_8, None),
+    (12, 63.434_948_8, Some("Ih")),
+    (13, 57.136_703_1, None),
+    (14, 55.670_570_0, None),
+];
+
+/// The minimum angle by brute force, independent of the library.
+fn min_angle(p: &PointSet) -> f64 {
+    let mut best = -1.0f64;
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            best = best.max(p.points[i].normalize().dot(p.points[j].normalize()));
+        }
+    }
+    best.clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+fn factory() -> unisphere::Result<Box<dyn Backend>> {
+    Ok(Box::new(Fast64::new(Potential::coulomb())))
+}
+
+#[test]
+fn small_n_reach_the_proven_optima() {
+    for (n, want, group) in KNOWN {
+        let t = Instant::now();
+        let opts = search::Options {
+            jobs: 1,
+            seed: 7,
+            max_hops: Some(300),
+            target: Some(-tammes::chord(want - 1e-7)),
+            tammes: Some(tammes::Options::default()),
+            ..search::Options::default()
+        };
+        let start = generate::random(n, 1).unwrap();
+        let out = search::search(&start, &factory, &opts, &()).unwrap();
+        let best = out.best().unwrap();
+        let p = best.points.clone().unwrap();
+        let got = min_angle(&p);
+        eprintln!("N = {n}: {got:.9}° (want {want:.9}) in {:.2} s, {} hops", t.elapsed().as_secs_f64(), out.hops);
+        assert!((got - want).abs() < 1e-6, "N = {n}: {got}° against {want}°");
+        if let Some(g) = group {
+            let found = point_group(&p.points, default_tolerance(n)).unwrap();
+            assert_eq!(found.name, g, "N = {n}");
+        }
+    }
+}
