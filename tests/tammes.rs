@@ -58,11 +58,106 @@ fn small_n_reach_the_proven_optima() {
         let best = out.best().unwrap();
         let p = best.points.clone().unwrap();
         let got = min_angle(&p);
-        eprintln!("N = {n}: {got:.9}° (want {want:.9}) in {:.2} s, {} hops", t.elapsed().as_secs_f64(), out.hops);
+        eprintln!(
+            "N = {n}: {got:.9}° (want {want:.9}) in {:.2} s, {} hops",
+            t.elapsed().as_secs_f64(),
+            out.hops
+        );
         assert!((got - want).abs() < 1e-6, "N = {n}: {got}° against {want}°");
         if let Some(g) = group {
             let found = point_group(&p.points, default_tolerance(n)).unwrap();
             assert_eq!(found.name, g, "N = {n}");
         }
     }
+}
+
+#[test]
+fn the_polish_certifies_random_starts_and_never_lowers_the_minimum() {
+    // Seeded random sets (no continuation): the polish ends converged with a KKT certificate,
+    // every move raised the minimum, and the reported distance is the brute-force one.
+    for (n, seed) in [(9usize, 3u64), (20, 5), (33, 8)] {
+        let start = generate::random(n, seed).unwrap();
+        let before = min_angle(&start);
+        let p = tammes::polish(&start, 2000).unwrap();
+        assert_eq!(p.stop, tammes::PolishStop::Converged, "N = {n}: {p:?}");
+        assert!(p.kkt_residual <= tammes::KKT_TOL);
+        let after = min_angle(&p.points);
+        assert!(after > before, "N = {n}: {after} ≤ {before}");
+        assert!((after - p.angle_degrees()).abs() < 1e-9, "N = {n}");
+        // A rigid max-min optimum has at least 2N − 3 − rattler freedom pinned by its pairs.
+        assert!(p.active_pairs + 3 * p.rattlers >= n, "N = {n}: {p:?}");
+    }
+}
+
+#[test]
+fn the_cli_reports_the_angle_stop_and_group() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::tmp(&dir, "oct.csv");
+    let o = common::run(&[
+        "run",
+        "random",
+        "--count",
+        "6",
+        "-p",
+        "tammes",
+        "--restarts",
+        "3",
+        "--json",
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(
+        (j["angle_degrees"].as_f64().unwrap() - 90.0).abs() < 1e-9,
+        "{j}"
+    );
+    assert_eq!(j["stop"], "converged");
+    assert_eq!(j["point_group"], "Oh");
+    // The file holds the reported set: optimize -p tammes on it keeps 90°.
+    let (set, _) = PointSet::read(&out).unwrap();
+    assert!((min_angle(&set) - 90.0).abs() < 1e-9);
+    let o = common::run(&[
+        "optimize",
+        "-i",
+        out.to_str().unwrap(),
+        "-p",
+        "tammes",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("minimum angle 90.000000000°") && text.contains("converged"),
+        "{text}"
+    );
+    // search -p tammes on the icosahedron's N.
+    let o = common::run(&[
+        "search",
+        "random",
+        "--count",
+        "12",
+        "-p",
+        "tammes",
+        "--max-hops",
+        "4",
+        "--jobs",
+        "1",
+        "--json",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let want = 63.434_948_822_922_01; // arctan 2
+    assert!(
+        (j["angle_degrees"].as_f64().unwrap() - want).abs() < 1e-9,
+        "{j}"
+    );
+    assert_eq!(j["minima"][0]["point_group"], "Ih");
+    // Where a pair potential is needed, tammes is refused with the commands that take it.
+    let o = common::run(&["measure", "-i", out.to_str().unwrap(), "-p", "tammes"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("optimize, run and search"), "{err}");
 }

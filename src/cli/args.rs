@@ -17,9 +17,11 @@ pub struct PotentialArgs {
     /// Pair potential: v1 = r^−α, v2 = e^(−r/r0) r^−α, v3 = (r0/r)^α, v4 = (r0/r)^α e^(−r/r0),
     /// coulomb = 1/r, riesz = r^−s (s given as --alpha; −2 < s < 0 maximises Σ r^|s|, e.g.
     /// -a -1 the sum of distances). The paper's best: v3 with α = 7
-    /// [default: v3 where a potential is needed].
+    /// [default: v3 where a potential is needed]. tammes (optimize, run, search): maximise the
+    /// minimum distance instead, by a Riesz continuation (s = 24, then 80; -a S sets the last
+    /// s) and an exact max-min polish; the result is reported as an angle in degrees.
     #[arg(long, short = 'p', value_enum, global = true)]
-    pub potential: Option<Kind>,
+    pub potential: Option<Choice>,
     /// Exponent α (> 0; riesz also −2 < s < 0) [default: 7 for v1–v4, the paper's best;
     /// coulomb has 1; riesz needs it].
     #[arg(long, short = 'a', allow_negative_numbers = true, global = true)]
@@ -29,15 +31,82 @@ pub struct PotentialArgs {
     pub r0: Option<f64>,
 }
 
+/// What -p names: a pair potential, or the Tammes objective.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Choice {
+    /// r^−α
+    V1,
+    /// e^(−r/r0) r^−α
+    V2,
+    /// (r0/r)^α
+    V3,
+    /// (r0/r)^α e^(−r/r0)
+    V4,
+    /// 1/r: V1 with α = 1
+    Coulomb,
+    /// r^−s: V1 with α = s (give s with --alpha)
+    Riesz,
+    /// The largest minimum distance (optimize, run, search only)
+    Tammes,
+}
+
+impl Choice {
+    fn kind(self) -> Option<Kind> {
+        Some(match self {
+            Choice::V1 => Kind::V1,
+            Choice::V2 => Kind::V2,
+            Choice::V3 => Kind::V3,
+            Choice::V4 => Kind::V4,
+            Choice::Coulomb => Kind::Coulomb,
+            Choice::Riesz => Kind::Riesz,
+            Choice::Tammes => return None,
+        })
+    }
+}
+
 impl PotentialArgs {
-    /// The potential for N points (v3 when -p is not given).
+    /// The potential for N points (v3 when -p is not given); -p tammes is refused here.
     pub fn build(&self, n: usize) -> anyhow::Result<Potential> {
-        self.build_kind(self.potential.unwrap_or(Kind::V3), n)
+        self.build_kind(self.pair_kind()?.unwrap_or(Kind::V3), n)
     }
 
     /// The potential, or None without -p.
     pub fn build_if_given(&self, n: usize) -> anyhow::Result<Option<Potential>> {
-        self.potential.map(|k| self.build_kind(k, n)).transpose()
+        self.pair_kind()?.map(|k| self.build_kind(k, n)).transpose()
+    }
+
+    /// Whether -p tammes was given.
+    pub fn is_tammes(&self) -> bool {
+        self.potential == Some(Choice::Tammes)
+    }
+
+    /// The continuation's exponents for -p tammes: 24 then -a S (default 80); S ≤ 24 alone.
+    pub fn tammes_stages(&self) -> anyhow::Result<Vec<f64>> {
+        anyhow::ensure!(
+            self.r0.is_none(),
+            "-p tammes has no length scale: drop --r0"
+        );
+        let last = self.alpha.unwrap_or(80.0);
+        anyhow::ensure!(
+            last.is_finite() && last > 0.0,
+            "-p tammes takes --alpha S, the last Riesz exponent of its continuation (> 0, \
+             default 80), got {last}"
+        );
+        Ok(if last > 24.0 {
+            vec![24.0, last]
+        } else {
+            vec![last]
+        })
+    }
+
+    fn pair_kind(&self) -> anyhow::Result<Option<Kind>> {
+        match self.potential {
+            Some(Choice::Tammes) => anyhow::bail!(
+                "-p tammes (the largest minimum distance) is an objective of optimize, run and \
+                 search, not a pair potential: here use v1–v4, coulomb or riesz"
+            ),
+            p => Ok(p.and_then(Choice::kind)),
+        }
     }
 
     fn build_kind(&self, kind: Kind, n: usize) -> anyhow::Result<Potential> {

@@ -16,6 +16,7 @@ mod plot;
 mod progress;
 mod search;
 mod sweep;
+mod tammes;
 mod view;
 
 use clap::{Parser, Subcommand};

@@ -134,6 +134,17 @@ pub struct RunArgs {
 
 pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
     interrupt::install();
+    if a.opts.potential.is_tammes() {
+        let start = read_points(&a.input, a.format)?;
+        let what = a.input.display().to_string();
+        return super::tammes::optimize(
+            &start,
+            &what,
+            &a.opts,
+            a.output.as_deref(),
+            a.output_format,
+        );
+    }
     let out = Target::new(a.output.as_deref(), a.output_format, &a.opts)?;
     // A size the file declares is checked (memory, GPU buffers) before the file is read.
     let backend = match points::peek_len(&a.input) {
@@ -151,6 +162,19 @@ pub fn run_optimize(a: OptimizeArgs) -> anyhow::Result<()> {
 
 pub fn run_generated(a: RunArgs) -> anyhow::Result<()> {
     interrupt::install();
+    if a.opts.potential.is_tammes() {
+        let n = a.generator.count(&a.opts.limits)?;
+        check_size(n, &a.opts)?;
+        let (start, what, _) = a.generator.build()?;
+        let g = a.generator.output();
+        return super::tammes::optimize(
+            &start,
+            &what,
+            &a.opts,
+            g.output.as_deref(),
+            g.output_format,
+        );
+    }
     let out = Target::new(
         a.generator.output().output.as_deref(),
         a.generator.output().output_format,

@@ -17,6 +17,7 @@ use unisphere::measure::{symmetry, voronoi};
 use unisphere::optimize::{self, Method};
 use unisphere::points::{self, Format};
 use unisphere::potential::Potential;
+use unisphere::search::tammes;
 use unisphere::search::{self, Fingerprint, Minima, Move, Stop};
 use unisphere::PointSet;
 
@@ -236,6 +237,9 @@ struct MinimumRow {
     first_seconds: f64,
     defects: Option<usize>,
     point_group: Option<String>,
+    /// -p tammes: the minimum angle in degrees (the energy is −d_min).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    angle_degrees: Option<f64>,
     /// The file under --minima DIR.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     file: Option<String>,
@@ -249,6 +253,15 @@ struct MinimaFile {
     alpha: f64,
     r0: f64,
     minima: Vec<MinimumRow>,
+}
+
+/// As [`describe`]; for -p tammes with the angle of the minimum distance (−energy).
+fn describe_as(rank: usize, m: &search::Minimum, is_tammes: bool) -> MinimumRow {
+    let mut r = describe(rank, m);
+    if is_tammes {
+        r.angle_degrees = Some(tammes::angle_degrees(-m.energy));
+    }
+    r
 }
 
 fn describe(rank: usize, m: &search::Minimum) -> MinimumRow {
@@ -265,6 +278,7 @@ fn describe(rank: usize, m: &search::Minimum) -> MinimumRow {
         point_group: pts
             .and_then(|p| symmetry::point_group(p, symmetry::default_tolerance(p.len())).ok())
             .map(|g| g.name),
+        angle_degrees: None,
         file: None,
     }
 }
@@ -276,7 +290,20 @@ fn search_and_report(
     o: &SearchOptions,
 ) -> anyhow::Result<()> {
     let n = start.len();
-    let pot = o.potential.build(n)?;
+    // -p tammes: the quench is the library's Tammes quench; `pot` is its last stage (what
+    // the moves and the metadata see) and a minimum's "energy" is −d_min.
+    let tammes = if o.potential.is_tammes() {
+        Some(tammes::Options {
+            stages: o.potential.tammes_stages()?,
+            ..tammes::Options::default()
+        })
+    } else {
+        None
+    };
+    let pot = match &tammes {
+        Some(t) => tammes::stage_potential(*t.stages.last().expect("a stage"), n).explained()?,
+        None => o.potential.build(n)?,
+    };
     anyhow::ensure!(
         o.budget.is_none_or(|b| b.is_finite() && b > 0.0),
         "--budget must be a number of seconds > 0"
@@ -338,7 +365,7 @@ fn search_and_report(
         moves: o.moves.clone(),
         temperature: o.temperature,
         reset: o.reset,
-        tammes: None,
+        tammes: tammes.clone(),
     };
     let progress = Progress {
         bar: (!o.quiet).then(|| {
@@ -371,20 +398,28 @@ fn search_and_report(
             eprintln!("wrote {what} ({n} points) to {}", path.display());
         }
     }
+    let is_tammes = tammes.is_some();
     let rows: Vec<MinimumRow> = result
         .minima
         .kept()
         .enumerate()
-        .map(|(i, m)| describe(i, m))
+        .map(|(i, m)| describe_as(i, m, is_tammes))
         .collect();
     if let Some(dir) = &o.minima {
-        write_minima(dir, &pot, n, &result.minima, &rows)?;
+        write_minima(dir, &pot, is_tammes, n, &result.minima, &rows)?;
     }
-    let best_check = best_points.as_ref().map(|p| search::energy(&pot, p));
+    let best_check = best_points.as_ref().map(|p| {
+        if is_tammes {
+            -tammes::min_distance(p)
+        } else {
+            search::energy(&pot, p)
+        }
+    });
     let summary = serde_json::json!({
         "what": what,
         "n": n,
-        "potential": pot.kind.to_string(),
+        "potential": if is_tammes { "tammes".to_string() } else { pot.kind.to_string() },
+        "angle_degrees": best_check.filter(|_| is_tammes).map(|e| tammes::angle_degrees(-e)),
         "alpha": pot.alpha,
         "r0": pot.r0,
         "backend": name,
@@ -452,12 +487,17 @@ fn table(s: &serde_json::Value, rows: &[MinimumRow]) -> String {
         }
         out += "\n";
     }
+    let tammes = s["potential"] == "tammes";
+    let first = if tammes { "angle (°)" } else { "energy" };
     let mut t =
-        unisphere::report::Table::new(["rank", "energy", "found", "first (s)", "defects", "group"]);
+        unisphere::report::Table::new(["rank", first, "found", "first (s)", "defects", "group"]);
     for r in rows {
         t.row([
             r.rank.to_string(),
-            format!("{:.12e}", r.energy),
+            match r.angle_degrees {
+                Some(a) => format!("{a:.9}"),
+                None => format!("{:.12e}", r.energy),
+            },
             r.count.to_string(),
             format!("{:.2}", r.first_seconds),
             r.defects.map_or("—".into(), |d| d.to_string()),
@@ -471,6 +511,7 @@ fn table(s: &serde_json::Value, rows: &[MinimumRow]) -> String {
 fn write_minima(
     dir: &Path,
     pot: &Potential,
+    is_tammes: bool,
     n: usize,
     minima: &Minima,
     rows: &[MinimumRow],
@@ -489,7 +530,11 @@ fn write_minima(
     }
     let meta = MinimaFile {
         n,
-        potential: pot.kind.to_string(),
+        potential: if is_tammes {
+            "tammes".into()
+        } else {
+            pot.kind.to_string()
+        },
         alpha: pot.alpha,
         r0: pot.r0,
         minima: listed,
@@ -509,7 +554,7 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
         points::check_output(p, None)?;
     }
     let mut all = Minima::new(o.keep, usize::MAX);
-    let mut first: Option<(usize, Potential)> = None;
+    let mut first: Option<(usize, Potential, bool)> = None;
     for dir in &a.dirs {
         let path = dir.join("minima.json");
         let text = std::fs::read_to_string(&path).with_context(|| {
@@ -520,15 +565,20 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
         })?;
         let meta: MinimaFile = serde_json::from_str(&text)
             .with_context(|| format!("{}: not a minima.json written by search", path.display()))?;
-        let kind = <unisphere::potential::Kind as clap::ValueEnum>::from_str(&meta.potential, true)
-            .map_err(|e| {
-                anyhow::anyhow!("{}: potential {}: {e}", path.display(), meta.potential)
-            })?;
+        let is_tammes = meta.potential == "tammes";
+        let kind = if is_tammes {
+            unisphere::potential::Kind::V3
+        } else {
+            <unisphere::potential::Kind as clap::ValueEnum>::from_str(&meta.potential, true)
+                .map_err(|e| {
+                    anyhow::anyhow!("{}: potential {}: {e}", path.display(), meta.potential)
+                })?
+        };
         let pot = Potential::new(kind, Some(meta.alpha), Some(meta.r0), meta.n).explained()?;
         match &first {
-            None => first = Some((meta.n, pot)),
-            Some((n, p)) => anyhow::ensure!(
-                *n == meta.n && *p == pot,
+            None => first = Some((meta.n, pot, is_tammes)),
+            Some((n, p, t)) => anyhow::ensure!(
+                *n == meta.n && *p == pot && *t == is_tammes,
                 "{}: N = {} with {} (α = {}, r0 = {}) cannot merge with N = {n} with {} (α = {}, \
                  r0 = {}): merge searches of one N and potential",
                 dir.display(),
@@ -552,7 +602,11 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
                 meta.n
             );
             // Ranked by the f64 energy of the file itself, not the number written beside it.
-            let e = search::energy(&pot, &pts);
+            let e = if is_tammes {
+                -tammes::min_distance(&pts)
+            } else {
+                search::energy(&pot, &pts)
+            };
             all.insert(
                 Fingerprint::new(&pts, e),
                 &pts,
@@ -561,11 +615,11 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
             );
         }
     }
-    let (n, pot) = first.context("search merge needs at least one directory")?;
+    let (n, pot, is_tammes) = first.context("search merge needs at least one directory")?;
     let rows: Vec<MinimumRow> = all
         .kept()
         .enumerate()
-        .map(|(i, m)| describe(i, m))
+        .map(|(i, m)| describe_as(i, m, is_tammes))
         .collect();
     if let (Some(path), Some(best)) = (&a.output, all.kept().next()) {
         best.points
@@ -576,7 +630,7 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
         eprintln!("wrote the lowest minimum to {}", path.display());
     }
     if let Some(dir) = &o.minima {
-        write_minima(dir, &pot, n, &all, &rows)?;
+        write_minima(dir, &pot, is_tammes, n, &all, &rows)?;
     }
     if o.json {
         println!(
@@ -586,6 +640,7 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
                 "potential": pot.kind.to_string(),
                 "alpha": pot.alpha,
                 "energy": rows.first().map(|r| r.energy),
+                "angle_degrees": rows.first().and_then(|r| r.angle_degrees),
                 "distinct_minima": all.list.len(),
                 "minima": rows,
             }))
@@ -595,7 +650,10 @@ fn merge(a: &MergeArgs, o: &SearchOptions) -> anyhow::Result<()> {
         for r in &rows {
             t.row([
                 r.rank.to_string(),
-                format!("{:.12e}", r.energy),
+                match r.angle_degrees {
+                    Some(a) => format!("{a:.9}°"),
+                    None => format!("{:.12e}", r.energy),
+                },
                 r.count.to_string(),
                 r.defects.map_or("—".into(), |d| d.to_string()),
                 r.point_group.clone().unwrap_or_else(|| "—".into()),

@@ -37,7 +37,11 @@ pub fn maximize(c: &[f64], a: &[Vec<f64>], b: &[f64], upper: &[f64]) -> Solution
     }
     let mut beta: Vec<f64> = b.iter().map(|&v| v.max(0.0)).collect();
     let mut basis: Vec<usize> = (n..cols).collect();
-    let mut d: Vec<f64> = c.iter().copied().chain(std::iter::repeat_n(0.0, m)).collect();
+    let mut d: Vec<f64> = c
+        .iter()
+        .copied()
+        .chain(std::iter::repeat_n(0.0, m))
+        .collect();
     let ub = |j: usize| if j < n { upper[j] } else { f64::INFINITY };
     // Nonbasic columns at their upper bound (the rest at 0).
     let mut at_upper = vec![false; cols];

@@ -400,16 +400,17 @@ mod tests {
 
     #[test]
     fn a_perturbed_octahedron_polishes_back_to_90_degrees() {
-        let p = PointSet::from_directions(
-            octahedron()
-                .points
-                .iter()
-                .enumerate()
-                .map(|(i, v)| *v + 0.03 * DVec3::new((i as f64).sin(), (i as f64 * 2.0).cos(), 0.3)),
-        );
+        let p =
+            PointSet::from_directions(octahedron().points.iter().enumerate().map(|(i, v)| {
+                *v + 0.03 * DVec3::new((i as f64).sin(), (i as f64 * 2.0).cos(), 0.3)
+            }));
         let out = polish(&p, 200).unwrap();
         assert_eq!(out.stop, PolishStop::Converged, "{out:?}");
-        assert!((out.angle_degrees() - 90.0).abs() < 1e-9, "{}", out.angle_degrees());
+        assert!(
+            (out.angle_degrees() - 90.0).abs() < 1e-9,
+            "{}",
+            out.angle_degrees()
+        );
         assert_eq!(out.active_pairs, 12);
     }
 
