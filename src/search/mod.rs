@@ -405,7 +405,8 @@ fn walk(
     };
     let quench = |x: &PointSet,
                   b: &mut dyn Backend,
-                  stages: &mut [Box<dyn Backend>]|
+                  stages: &mut [Box<dyn Backend>],
+                  fresh: bool|
      -> Result<Option<(PointSet, f64)>> {
         let mut stop = QuenchStop {
             shared,
@@ -413,7 +414,16 @@ fn walk(
             observer,
         };
         if let Some(t) = &opts.tammes {
-            let Some(p) = tammes::quench(x, stages, t, &mut stop)? else {
+            // A hop from a max-min optimum goes to the polish alone (the continuation would
+            // pull it back into the basin it left); a fresh start gets the continuation.
+            let p = if fresh || !t.hops_polish_only {
+                tammes::quench(x, stages, t, &mut stop)?
+            } else if optimize::Observer::stop_requested(&stop) {
+                None
+            } else {
+                Some(tammes::polish(x, t.max_iterations)?)
+            };
+            let Some(p) = p else {
                 return Ok(None);
             };
             shared.quenches.fetch_add(1, Ordering::Relaxed);
@@ -432,7 +442,7 @@ fn walk(
     } else {
         fresh(&mut rng)?
     };
-    let Some((mut cur, mut e_cur)) = quench(&first, backend.as_mut(), &mut stages)? else {
+    let Some((mut cur, mut e_cur)) = quench(&first, backend.as_mut(), &mut stages, true)? else {
         walk.unfinished = Some(first);
         walk.stop = Stop::Interrupted;
         return Ok(walk);
@@ -471,7 +481,13 @@ fn walk(
         // A draw for the Metropolis test, taken whatever the outcome: the stream stays the
         // same whether or not the test needs it.
         let u: f64 = rng.random();
-        let Some((x, e)) = quench(&trial, backend.as_mut(), &mut stages)? else {
+        let Some((x, e)) = quench(
+            &trial,
+            backend.as_mut(),
+            &mut stages,
+            reset || mv == Move::Random,
+        )?
+        else {
             walk.stop = Stop::Interrupted;
             break;
         };

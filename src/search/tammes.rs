@@ -48,6 +48,9 @@ pub struct Options {
     pub backend: BackendKind,
     /// Linear programs of the polish at most.
     pub max_iterations: usize,
+    /// In a search, quench a hop's moved set by the polish alone (fresh starts still get the
+    /// continuation).
+    pub hops_polish_only: bool,
 }
 
 impl Default for Options {
@@ -61,6 +64,7 @@ impl Default for Options {
             },
             backend: BackendKind::CpuF64Simd,
             max_iterations: 2000,
+            hops_polish_only: true,
         }
     }
 }
