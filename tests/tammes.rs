@@ -161,3 +161,32 @@ fn the_cli_reports_the_angle_stop_and_group() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("optimize, run and search"), "{err}");
 }
+
+#[test]
+fn the_global_study_compares_the_lp_minimum_with_the_lowest_found() {
+    // The paper's section beyond the paper at test scale: LP(2,1), two hops.
+    let settings = unisphere::experiments::sweep::Settings::default();
+    let rows = unisphere::experiments::global::study(
+        unisphere::experiments::paper::Scale::Test,
+        &settings,
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    assert_eq!(r.n, 72);
+    // The search starts from the LP minimum: its best is never above it.
+    assert!(r.best_energy <= r.lp_energy * (1.0 + 1e-12), "{r:?}");
+    // LP(2,1) under V3 α = 7 keeps the icosahedron's 12 five-fold points.
+    assert_eq!(r.lp_defects, 12);
+    // The LP minimum's STD/mean, independently: quench again, brute-force first peak.
+    let pot = Potential::new(unisphere::potential::Kind::V3, Some(7.0), None, 72).unwrap();
+    let mut b = Fast64::new(pot);
+    let lp = generate::lp(2, 1).unwrap();
+    let q = unisphere::optimize::optimize(&lp, &mut b, &settings.options).unwrap();
+    let want = common::first_peak_std_over_mean(&q.points);
+    assert!(
+        (r.lp_std_over_mean - want).abs() < 1e-9 * want,
+        "{} vs {want}",
+        r.lp_std_over_mean
+    );
+}

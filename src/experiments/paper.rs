@@ -198,6 +198,9 @@ pub struct PaperReport {
     pub qmc: Vec<QmcPoint>,
     /// Per family: the log-log slope of wce(H^{3/2}) against N.
     pub qmc_slopes: Vec<(String, f64)>,
+    /// Beyond the paper: the LP minimum against the lowest a search finds
+    /// ([`super::global`]).
+    pub global: Vec<super::global::GlobalRow>,
     pub figures: Vec<(String, String)>,
     pub seconds: f64,
 }
@@ -259,6 +262,11 @@ pub fn run(
     });
     let best = best_by_n(&by_name["potentials"]);
     let stability = stability(&by_name["noise"], &by_name["alpha"], &plan.noise_alphas);
+    progress("global search", 0, 1);
+    let global = super::global::study(plan.scale, settings)?;
+    if stop.stop_requested() {
+        return Err(ExperimentError::Interrupted);
+    }
     progress("figures", 0, 1);
     let mut report = PaperReport {
         plan: plan.clone(),
@@ -274,6 +282,7 @@ pub fn run(
         stability,
         qmc,
         qmc_slopes,
+        global,
         figures: Vec::new(),
         seconds: 0.0,
     };
@@ -677,6 +686,13 @@ fn draw(
             &figures::qmc_vs_n(&rep.qmc),
         )?;
     }
+    if !rep.global.is_empty() {
+        save(
+            "global",
+            "(beyond the paper) V3 α = 7: the LP minimum against the lowest minimum a basin-hopping search found: energy gap per pair, first-peak STD/mean and Voronoi defects against N.",
+            &super::global::figure(&rep.global),
+        )?;
+    }
     let n = rep.plan.n_compare;
     let sets = comparison_sets(n)?;
     let lp7 = optimize_with(&sets[0].1, Kind::V3, Some(7.0), settings)?;
@@ -857,6 +873,10 @@ pub fn index(rep: &PaperReport) -> String {
                 last.map_or("—".into(), |p| format!("{:.3e} (N = {})", p.wce, p.n))
             ));
         }
+    }
+    if !rep.global.is_empty() {
+        s.push('\n');
+        s.push_str(&super::global::section(&rep.global));
     }
     s.push_str("\n## Figures\n\n");
     for (stem, caption) in &rep.figures {
