@@ -23,5 +23,6 @@ mod potentials;
 mod qmc;
 mod reliability;
 mod search;
+mod tammes;
 mod view;
 mod voronoi_exact;

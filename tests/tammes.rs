@@ -1,0 +1,192 @@
+//! Tammes: the max-min polish and the search for the largest minimum distance.
+
+use crate::common;
+
+use std::time::Instant;
+use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::measure::symmetry::{default_tolerance, point_group};
+use unisphere::potential::Potential;
+use unisphere::search::{self, tammes};
+use unisphere::{generate, PointSet};
+
+/// Proven optima (Fejes Tóth, Schütte–van der Waerden, Danzer, Böröczky, Musin–Tarasov), in
+/// degrees, as Sloane's table of spherical codes lists them (7 decimals), with the point group where the
+/// optimum is unique (N = 5 and 11 have a free point).
+const KNOWN: [(usize, f64, Option<&str>); 11] = [
+    (4, 109.471_220_6, Some("Td")),
+    (5, 90.0, None),
+    (6, 90.0, Some("Oh")),
+    (7, 77.869_542_1, Some("C3v")),
+    (8, 74.858_492_2, Some("D4d")),
+    (9, 70.528_779_4, Some("D3h")),
+    (10, 66.146_822_0, None),
+    (11, 63.434_948_8, None),
+    (12, 63.434_948_8, Some("Ih")),
+    (13, 57.136_703_1, None),
+    (14, 55.670_570_0, None),
+];
+
+/// The minimum angle by brute force, independent of the library.
+fn min_angle(p: &PointSet) -> f64 {
+    let mut best = -1.0f64;
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            best = best.max(p.points[i].normalize().dot(p.points[j].normalize()));
+        }
+    }
+    best.clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+fn factory() -> unisphere::Result<Box<dyn Backend>> {
+    Ok(Box::new(Fast64::new(Potential::coulomb())))
+}
+
+#[test]
+fn small_n_reach_the_proven_optima() {
+    for (n, want, group) in KNOWN {
+        let t = Instant::now();
+        let opts = search::Options {
+            jobs: 1,
+            seed: 7,
+            max_hops: Some(300),
+            target: Some(-tammes::chord(want - 1e-7)),
+            tammes: Some(tammes::Options::default()),
+            ..search::Options::default()
+        };
+        let start = generate::random(n, 1).unwrap();
+        let out = search::search(&start, &factory, &opts, &()).unwrap();
+        let best = out.best().unwrap();
+        let p = best.points.clone().unwrap();
+        let got = min_angle(&p);
+        eprintln!(
+            "N = {n}: {got:.9}° (want {want:.9}) in {:.2} s, {} hops",
+            t.elapsed().as_secs_f64(),
+            out.hops
+        );
+        assert!((got - want).abs() < 1e-6, "N = {n}: {got}° against {want}°");
+        if let Some(g) = group {
+            let found = point_group(&p.points, default_tolerance(n)).unwrap();
+            assert_eq!(found.name, g, "N = {n}");
+        }
+    }
+}
+
+#[test]
+fn the_polish_certifies_random_starts_and_never_lowers_the_minimum() {
+    // Seeded random sets (no continuation): the polish ends converged with a KKT certificate,
+    // every move raised the minimum, and the reported distance is the brute-force one.
+    for (n, seed) in [(9usize, 3u64), (20, 5), (33, 8)] {
+        let start = generate::random(n, seed).unwrap();
+        let before = min_angle(&start);
+        let p = tammes::polish(&start, 2000).unwrap();
+        assert_eq!(p.stop, tammes::PolishStop::Converged, "N = {n}: {p:?}");
+        assert!(p.kkt_residual <= tammes::KKT_TOL);
+        let after = min_angle(&p.points);
+        assert!(after > before, "N = {n}: {after} ≤ {before}");
+        assert!((after - p.angle_degrees()).abs() < 1e-9, "N = {n}");
+        // A rigid max-min optimum has at least 2N − 3 − rattler freedom pinned by its pairs.
+        assert!(p.active_pairs + 3 * p.rattlers >= n, "N = {n}: {p:?}");
+    }
+}
+
+#[test]
+fn the_cli_reports_the_angle_stop_and_group() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::tmp(&dir, "oct.csv");
+    let o = common::run(&[
+        "run",
+        "random",
+        "--count",
+        "6",
+        "-p",
+        "tammes",
+        "--restarts",
+        "3",
+        "--json",
+        "-q",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(
+        (j["angle_degrees"].as_f64().unwrap() - 90.0).abs() < 1e-9,
+        "{j}"
+    );
+    assert_eq!(j["stop"], "converged");
+    assert_eq!(j["point_group"], "Oh");
+    // The file holds the reported set: optimize -p tammes on it keeps 90°.
+    let (set, _) = PointSet::read(&out).unwrap();
+    assert!((min_angle(&set) - 90.0).abs() < 1e-9);
+    let o = common::run(&[
+        "optimize",
+        "-i",
+        out.to_str().unwrap(),
+        "-p",
+        "tammes",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("minimum angle 90.000000000°") && text.contains("converged"),
+        "{text}"
+    );
+    // search -p tammes on the icosahedron's N.
+    let o = common::run(&[
+        "search",
+        "random",
+        "--count",
+        "12",
+        "-p",
+        "tammes",
+        "--max-hops",
+        "4",
+        "--jobs",
+        "1",
+        "--json",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let want = 63.434_948_822_922_01; // arctan 2
+    assert!(
+        (j["angle_degrees"].as_f64().unwrap() - want).abs() < 1e-9,
+        "{j}"
+    );
+    assert_eq!(j["minima"][0]["point_group"], "Ih");
+    // Where a pair potential is needed, tammes is refused with the commands that take it.
+    let o = common::run(&["measure", "-i", out.to_str().unwrap(), "-p", "tammes"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("optimize, run and search"), "{err}");
+}
+
+#[test]
+fn the_global_study_compares_the_lp_minimum_with_the_lowest_found() {
+    // The paper's section beyond the paper at test scale: LP(2,1), two hops.
+    let settings = unisphere::experiments::sweep::Settings::default();
+    let rows = unisphere::experiments::global::study(
+        unisphere::experiments::paper::Scale::Test,
+        &settings,
+    )
+    .unwrap();
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    assert_eq!(r.n, 72);
+    // The search starts from the LP minimum: its best is never above it.
+    assert!(r.best_energy <= r.lp_energy * (1.0 + 1e-12), "{r:?}");
+    // LP(2,1) under V3 α = 7 keeps the icosahedron's 12 five-fold points.
+    assert_eq!(r.lp_defects, 12);
+    // The LP minimum's STD/mean, independently: quench again, brute-force first peak.
+    let pot = Potential::new(unisphere::potential::Kind::V3, Some(7.0), None, 72).unwrap();
+    let mut b = Fast64::new(pot);
+    let lp = generate::lp(2, 1).unwrap();
+    let q = unisphere::optimize::optimize(&lp, &mut b, &settings.options).unwrap();
+    let want = common::first_peak_std_over_mean(&q.points);
+    assert!(
+        (r.lp_std_over_mean - want).abs() < 1e-9 * want,
+        "{} vs {want}",
+        r.lp_std_over_mean
+    );
+}
