@@ -1,7 +1,9 @@
 // The pair potential of src/potential.rs in the scaled form that the f32 kernels use:
-//   V = scale · w,  w = (unit/r)^α · e^(−βr),  dV/dr / r = grad_factor · s,
+//   V = scale · w,  w = (unit/r)^α · 2^(−shift) · e^(−βr),  dV/dr / r = grad_factor · s,
 //   s = w · (α/r² + β/r) when β ≠ 0,  s = w / r² when β = 0 (α is then in grad_factor),
-// with `unit` the power of two nearest r0 (multiplying by it is exact). `scale` and
+// with `unit` the power of two nearest r0 (multiplying by it is exact) and `shift` an
+// integer the host picks at large α so that the largest term fits f32 (0 on the integer
+// path). `scale` and
 // grad_factor are applied by the host in f64. PotParams mirrors F32Params in
 // src/potential.rs; tests hold the layout and the values equal to the Rust definition.
 
@@ -14,7 +16,8 @@ struct PotParams {
     // α when it is an integer (1..64), else 0: integer powers multiply instead of exp2/log2.
     int_alpha: u32,
     use_exp: u32,
-    _pad0: u32,
+    // w carries 2^(−shift): large α's terms, relative to the largest, stay in f32's range.
+    shift: f32,
     _pad1: u32,
 }
 
@@ -43,7 +46,8 @@ fn pair_terms(r2: f32, y: f32, p: PotParams) -> vec2<f32> {
             w = w * (p.unit * y);
         }
     } else {
-        w = exp2(p.alpha * log2(p.unit * y));
+        // α·log2 q − shift rounded once, as the CPU kernel's fma.
+        w = exp2(fma(p.alpha, log2(p.unit * y), -p.shift));
     }
     if p.use_exp == 1u {
         let r = r2 * y;

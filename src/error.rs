@@ -198,6 +198,9 @@ pub enum HessianError {
     BadLength { got: usize, expected: usize },
     #[error("invalid Lanczos options: {0}")]
     BadOptions(&'static str),
+    /// The stop flag of [`LanczosOptions`](crate::optimize::hessian::LanczosOptions) was set.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// Invalid cutoff settings.

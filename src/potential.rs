@@ -80,6 +80,10 @@ pub struct Scaled {
     pub beta: f64,
     /// α as an integer when it is one (≤ 64): kernels then multiply instead of calling pow.
     pub int_alpha: Option<u32>,
+    /// The kernels' w carries a factor 2^(−shift) (an integer, 0 unless chosen by
+    /// [`Potential::scaled_with`]) and `scale` the 2^shift: at large α the terms
+    /// (unit/r)^α leave f32's (or, far enough, f64's) range where V itself does not.
+    pub shift: f64,
 }
 
 impl Potential {
@@ -177,6 +181,22 @@ impl Potential {
         }
     }
 
+    /// The shift for the f64 kernels' general-α path: 0 while c·unit^(−α) lies within
+    /// 2^±64 (every α ≤ 128: their bits stay as they were), else its −log2 rounded, so that
+    /// the kernel's w is V itself (up to a factor in [2^−½, 2^½]) and its sums overflow only
+    /// where V's do. Without it (unit/r)^α is V·unit^α/c: V3 with α = 1000 and
+    /// r0/unit = 0.71 put 1.4^1000 ≈ 1e150 into every term, and energies above ~1e158
+    /// overflowed.
+    pub fn f64_shift(&self) -> f64 {
+        let unit = self.r0.log2().round().exp2();
+        let l = self.alpha * (self.c_unit() / unit).log2();
+        if l.abs() <= 64.0 {
+            0.0
+        } else {
+            -l.round()
+        }
+    }
+
     /// V(r) and dV/dr in f64 (for one-off values; loops take [`Potential::pair`] once).
     pub fn value_slope(&self, r: f64) -> (f64, f64) {
         self.pair().value_slope(r)
@@ -187,16 +207,35 @@ impl Potential {
     }
 
     pub fn scaled(&self) -> Scaled {
+        self.scaled_with(0.0)
+    }
+
+    /// The scaled form with w = (unit/r)^α·2^(−shift)·e^(−βr) and scale = c·unit^(−α)·2^shift
+    /// (`shift` an integer; see [`Scaled::f32_shift`] and [`Scaled::f64_shift`]).
+    pub fn scaled_with(&self, shift: f64) -> Scaled {
+        debug_assert!(shift.fract() == 0.0, "the shift is an integer");
         let (_, beta) = self.c_beta();
         let unit = self.r0.log2().round().exp2();
+        // c·unit^(−α) = (u/unit)^α with c = u^α: one power of a number near 1 (or of a
+        // power of two), which neither underflows nor overflows where the product does.
+        let ratio = self.c_unit() / unit;
+        let mut scale = ratio.powf(self.alpha);
+        if shift != 0.0 {
+            let s = scale * shift.exp2();
+            // Where the power alone leaves f64's range, one exp2 of the summed logarithms.
+            scale = if s.is_finite() && s > 0.0 {
+                s
+            } else {
+                (self.alpha * ratio.log2() + shift).exp2()
+            };
+        }
         Scaled {
-            // c·unit^(−α) = (u/unit)^α with c = u^α: one power of a number near 1 (or of a
-            // power of two), which neither underflows nor overflows where the product does.
-            scale: self.c_sign() * (self.c_unit() / unit).powf(self.alpha),
+            scale: self.c_sign() * scale,
             unit,
             alpha: self.alpha,
             beta,
             int_alpha: self.int_alpha(),
+            shift,
         }
     }
 }
@@ -358,7 +397,9 @@ pub struct F32Params {
     pub int_alpha: u32,
     /// 1 when β ≠ 0.
     pub use_exp: u32,
-    pub _pad: [u32; 2],
+    /// w carries 2^(−shift) (0 on the integer-α path, see [`Scaled::f32_shift`]).
+    pub shift: f32,
+    pub _pad: u32,
 }
 
 impl Scaled {
@@ -370,7 +411,27 @@ impl Scaled {
             beta_log2e: (-self.beta * std::f64::consts::LOG2_E) as f32,
             int_alpha: self.int_alpha.unwrap_or(0),
             use_exp: (self.beta != 0.0) as u32,
-            _pad: [0; 2],
+            shift: self.shift as f32,
+            _pad: 0,
+        }
+    }
+
+    /// The shift for the f32 kernels at a point set whose closest pair is `r_min` apart:
+    /// the largest w, (unit/r_min)^α·e^(−β·r_min), is brought to [1, 2) when it lies outside
+    /// 2^±40 (f32 holds 2^±126; the sums of N² terms and the 1/r² of the gradient need the
+    /// rest), else 0, so that moderate α keeps its bits. Terms 2^126 below the largest
+    /// underflow to 0, which is below f32's resolution of their sum. 0 for integer α ≤ 64,
+    /// whose kernels multiply (they see no shift) and hold f32's range for r ≥ unit/4.
+    pub fn f32_shift(&self, r_min: f64) -> f64 {
+        if self.int_alpha.is_some() || self.alpha <= 0.0 || !(r_min > 0.0 && r_min.is_finite()) {
+            return 0.0;
+        }
+        let top =
+            self.alpha * (self.unit / r_min).log2() - self.beta * r_min * std::f64::consts::LOG2_E;
+        if top.abs() > 40.0 {
+            top.floor()
+        } else {
+            0.0
         }
     }
 
@@ -385,7 +446,12 @@ impl Scaled {
 
     /// V and dV/dr/r from the scaled form, in f64 (what the f32 kernels approximate).
     pub fn value_slope_over_r(&self, r: f64) -> (f64, f64) {
-        let w = (self.unit / r).powf(self.alpha) * (-self.beta * r).exp();
+        let p = if self.shift == 0.0 {
+            (self.unit / r).powf(self.alpha)
+        } else {
+            (self.alpha * (self.unit / r).log2() - self.shift).exp2()
+        };
+        let w = p * (-self.beta * r).exp();
         let v = self.scale * w;
         (v, -v * (self.alpha / (r * r) + self.beta / r))
     }

@@ -45,6 +45,11 @@ impl StopFlag {
         }
     }
 
+    /// Whether this is [`StopFlag::never`] (nothing can set it): waits need not poll.
+    pub fn is_never(&self) -> bool {
+        matches!(self.0, Inner::Never)
+    }
+
     /// Asks every holder of this flag to stop (no effect on [`StopFlag::never`]).
     pub fn set(&self) {
         match &self.0 {

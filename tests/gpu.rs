@@ -330,7 +330,8 @@ fn wgsl_structs_match_rust_layouts() {
         beta_log2e: 0.0,
         int_alpha: 0,
         use_exp: 0,
-        _pad: [0; 2],
+        shift: 0.0,
+        _pad: 0,
     };
     let base = &f as *const F32Params as usize;
     let off = |p: *const u8| (p as usize - base) as u32;
@@ -341,8 +342,8 @@ fn wgsl_structs_match_rust_layouts() {
         off(&f.beta_log2e as *const f32 as *const u8),
         off(&f.int_alpha as *const u32 as *const u8),
         off(&f.use_exp as *const u32 as *const u8),
-        off(&f._pad[0] as *const u32 as *const u8),
-        off(&f._pad[1] as *const u32 as *const u8),
+        off(&f.shift as *const f32 as *const u8),
+        off(&f._pad as *const u32 as *const u8),
     ];
     for module in ["forces", "probe"] {
         check(

@@ -440,3 +440,187 @@ fn class6_ctrl_c_inside_a_long_measure_stage_ends_the_process_within_a_second() 
         );
     }
 }
+
+/// Class 6, the other evaluators: the f64 reference, the f64 cutoff backend, the GPU
+/// (between its j-chunks) and the Hessian's Lanczos poll the stop flag inside one call.
+#[test]
+fn class6_reference_cutoff_gpu_and_lanczos_poll_inside_an_evaluation() {
+    use unisphere::backend::{self, cutoff::CutoffBackend, gpu, Backend, BackendKind};
+    use unisphere::optimize::hessian;
+    use unisphere::potential::{Kind, Potential};
+    use unisphere::stop::StopFlag;
+    let stopped_after = |b: &mut dyn Backend, x: &[f64], ms: u64| {
+        let flag = StopFlag::new();
+        b.set_stop(flag.clone());
+        let f = flag.clone();
+        let setter = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(ms));
+            f.set();
+        });
+        let t = Instant::now();
+        let mut g = vec![0.0; x.len()];
+        let r = b.energy_grad(x, &mut g);
+        let took = t.elapsed();
+        setter.join().unwrap();
+        b.set_stop(StopFlag::never());
+        (r, took)
+    };
+    // 50 000 points: the reference's 2.5·10⁹ pair terms, the cutoff's 4·10⁸ within
+    // rc = 50 r0, take seconds here; stopped at 150 ms, each returns within a row or a few
+    // dozen clusters.
+    let n = 50_000;
+    let set = generate::random(n, 4).unwrap();
+    let x = set.to_flat();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();
+    let mut reference = backend::make(BackendKind::CpuF64, pot).unwrap();
+    let mut cut = CutoffBackend::with_rc_units(pot, 50.0, n).unwrap();
+    for (name, b) in [
+        ("cpu-f64", reference.as_mut()),
+        ("cpu-f64-cutoff", &mut cut as &mut dyn Backend),
+    ] {
+        let (r, took) = stopped_after(b, &x, 150);
+        assert!(
+            matches!(r, Err(unisphere::Error::Interrupted)),
+            "{name}: {r:?} after {took:?}"
+        );
+        assert!(took < Duration::from_millis(900), "{name}: {took:?}");
+        // Unstopped, the same backend still evaluates (the flag was handed back).
+        if name == "cpu-f64-cutoff" {
+            let mut g = vec![0.0; x.len()];
+            assert!(b.energy_grad(&x, &mut g).unwrap().is_finite());
+        }
+    }
+    // The optimizer turns it into an interrupted run at the start.
+    let flag = StopFlag::new();
+    cut.set_stop(flag.clone());
+    flag.set();
+    let out = unisphere::optimize::optimize(&set, &mut cut, &Default::default()).unwrap();
+    assert_eq!(out.reason, unisphere::optimize::StopReason::Interrupted);
+    assert!(out.points == set);
+
+    // The GPU: the host waits for the device in slices of 50 ms, polling between them
+    // (20 000 points: 4·10⁸ pair terms, seconds on lavapipe).
+    let small = generate::random(20_000, 6).unwrap();
+    let xs = small.to_flat();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, small.len()).unwrap();
+    let mut g = gpu::GpuBackend::new(pot, &gpu::GpuOptions::default()).unwrap();
+    let (r, took) = stopped_after(&mut g, &xs, 150);
+    assert!(
+        matches!(r, Err(unisphere::Error::Interrupted)),
+        "gpu: {r:?} after {took:?}"
+    );
+    assert!(took < Duration::from_millis(900), "gpu: {took:?}");
+    let mut grad = vec![0.0; xs.len()];
+    let e = g.energy_grad(&xs, &mut grad).unwrap();
+    let mut g_ref = vec![0.0; xs.len()];
+    let e_ref = backend::cpu64::Fast64::new(pot)
+        .energy_grad(&xs, &mut g_ref)
+        .unwrap();
+    assert!(
+        ((e - e_ref) / e_ref).abs() < 1e-5,
+        "gpu after a stop: {e} vs {e_ref}"
+    );
+
+    // Lanczos: every step polls (2000 points, random: it needs hundreds of steps).
+    let pts = generate::random(2000, 9).unwrap();
+    let pot = Potential::new(Kind::V3, Some(7.0), None, pts.len()).unwrap();
+    let h = hessian::Hessian::new(&pts.points, &pot).unwrap();
+    let flag = StopFlag::new();
+    let opts = hessian::LanczosOptions {
+        stop: flag.clone(),
+        ..Default::default()
+    };
+    let f = flag.clone();
+    let setter = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(100));
+        f.set();
+    });
+    let t = Instant::now();
+    let r = hessian::lowest_eigenvalues_of(&h, 4, &opts);
+    let took = t.elapsed();
+    setter.join().unwrap();
+    assert!(
+        matches!(r, Err(unisphere::error::HessianError::Interrupted)),
+        "lanczos: {:?} after {took:?}",
+        r.map(|h| h.iterations)
+    );
+    assert!(took < Duration::from_millis(900), "lanczos: {took:?}");
+}
+
+/// SIGINT at 1.5 s, inside a first evaluation of several seconds, then: exit 130 within
+/// ~1 s, and what the command keeps.
+fn sigint_inside(args: &[&str]) -> (Output, Duration) {
+    let child = spawn(args);
+    std::thread::sleep(Duration::from_millis(1500));
+    let signalled = Instant::now();
+    let o = signal_when(child, libc::SIGINT, Duration::from_secs(1), || true);
+    (o, signalled.elapsed())
+}
+
+/// Class 6 through the binary: `optimize --backend cpu-f64` and a sweep case each end
+/// within ~1 s of SIGINT inside an evaluation, with exit code 130, the
+/// start points kept (optimize) or the table whole (sweep), and a message that says so.
+#[test]
+fn class6_ctrl_c_inside_reference_cutoff_and_sweep_evaluations() {
+    let dir = tempfile::tempdir().unwrap();
+    let start = tmp(&dir, "big.npy");
+    let big = generate::random(40_000, 5).unwrap();
+    big.write(&start).unwrap();
+    // (The cutoff backend polls as well, tested above; through the binary `--cutoff RC`
+    // first evaluates its error bound at the start, which does not poll yet.)
+    for (tag, extra) in [("reference", vec!["--backend", "cpu-f64"])] {
+        let out = tmp(&dir, &format!("{tag}.npy"));
+        let partial = tmp(&dir, &format!("{tag}.partial.npy"));
+        let mut args = vec![
+            "optimize",
+            "-i",
+            start.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--max-steps",
+            "5",
+            "-q",
+        ];
+        args.extend(extra);
+        let (o, took) = sigint_inside(&args);
+        let err = common::stderr(&o);
+        assert_eq!(o.status.code(), Some(130), "{tag}: {err}");
+        assert!(
+            took < Duration::from_millis(1500),
+            "{tag}: {took:?} after SIGINT"
+        );
+        assert!(!out.exists(), "{tag}");
+        let (kept, _) = PointSet::read(&partial).expect("the partial file");
+        assert_eq!(kept, big, "{tag}: the start is kept");
+        assert!(err.contains("resume with"), "{tag}: {err}");
+    }
+    // A sweep case on the reference: the table keeps its header and no half row.
+    let table = tmp(&dir, "t.csv");
+    let (o, took) = sigint_inside(&[
+        "sweep",
+        "random",
+        "--count",
+        "40000",
+        "-a",
+        "7",
+        "--backend",
+        "cpu-f64",
+        "-o",
+        table.to_str().unwrap(),
+        "-q",
+        "-j",
+        "1",
+    ]);
+    let err = common::stderr(&o);
+    assert_eq!(o.status.code(), Some(130), "sweep: {err}");
+    assert!(
+        took < Duration::from_millis(1500),
+        "sweep: {took:?} after SIGINT"
+    );
+    assert!(err.contains("interrupted"), "{err}");
+    let text = std::fs::read_to_string(&table).unwrap_or_default();
+    assert!(
+        text.lines().count() <= 1,
+        "no row of an interrupted case: {text}"
+    );
+}

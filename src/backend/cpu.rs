@@ -129,8 +129,8 @@ unsafe fn pairs<L: Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     let mut w = if A > 0 {
         pow_int::<L, A>(q, L::mul(q, q))
     } else {
-        // (unit/r)^α = 2^(α·log2 q)
-        L::exp2(L::mul(L::splat(k.alpha), L::log2(q)))
+        // (unit/r)^α·2^(−shift) = 2^(α·log2 q − shift), the difference rounded once
+        L::exp2(L::fma(L::splat(k.alpha), L::log2(q), L::splat(-k.shift)))
     };
     let mut s = if EXP {
         let r = L::mul(r2, y);
@@ -238,9 +238,10 @@ entry!(tile_portable, Portable,);
 
 pub struct Fast {
     pub pot: Potential,
-    scaled: Scaled,
     isa: Isa,
     warned: bool,
+    /// Evaluations handed to the f64 reference because f32's range was exceeded.
+    fallbacks: usize,
     stop: crate::stop::StopFlag,
 }
 
@@ -256,15 +257,38 @@ impl Fast {
         }
         Ok(Fast {
             pot,
-            scaled: pot.scaled(),
             isa,
             warned: false,
+            fallbacks: 0,
             stop: Default::default(),
         })
     }
 
     pub fn isa(&self) -> Isa {
         self.isa
+    }
+
+    /// Evaluations so far that left f32's range and were done by the f64 reference instead
+    /// (points closer than about unit/4 on the integer-α kernels; large α is shifted into
+    /// range, see [`Scaled::f32_shift`]).
+    pub fn f64_fallbacks(&self) -> usize {
+        self.fallbacks
+    }
+}
+
+/// The scaled form for the f32 kernels at `x`: shifted so that the largest term fits f32
+/// (large α; the closest pair is found on a cell grid, O(N)), unshifted where α's kernels
+/// cannot overflow before points nearly coincide (α ≤ 12, or an integer α ≤ 64).
+pub(crate) fn scaled_at(pot: &Potential, x: &[f64]) -> Scaled {
+    let sc = pot.scaled();
+    if sc.int_alpha.is_some() || sc.alpha <= 12.0 {
+        return sc;
+    }
+    let shift = sc.f32_shift(super::neighbours::min_distance(x));
+    if shift == 0.0 {
+        sc
+    } else {
+        pot.scaled_with(shift)
     }
 }
 
@@ -275,7 +299,7 @@ impl Backend for Fast {
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let soa = Soa::new(x);
-        let sc = self.scaled;
+        let sc = scaled_at(&self.pot, x);
         let k = sc.f32_params();
         let int_alpha = Some(k.int_alpha)
             .filter(|a| INT_ALPHAS.contains(a))
@@ -315,6 +339,7 @@ impl Backend for Fast {
             );
             self.warned = true;
         }
+        self.fallbacks += 1;
         super::reference::Reference::new(self.pot).energy_grad(x, grad)
     }
 

@@ -35,6 +35,7 @@ pub struct CutoffBackend {
     /// ∫ (V − V_c) r dr and ∫ (V − V_c)' (r/2) r dr over [rs, 2] (see
     /// [`Cutoff::tail_integrals`]).
     tails: (f64, f64),
+    stop: crate::stop::StopFlag,
 }
 
 impl CutoffBackend {
@@ -53,6 +54,7 @@ impl CutoffBackend {
             list: ClusterList::new(rc, skin),
             isa: Isa64::detect(),
             tails: cut.tail_integrals(&pot),
+            stop: Default::default(),
         })
     }
 
@@ -95,6 +97,14 @@ impl CutoffBackend {
         self.list.update(x);
         simd64::cutoff_energy_grad(&self.pot, self.isa, self.cut, &self.list, x, grad)
     }
+
+    /// As [`CutoffBackend::truncated`], polling the stop flag: None once it is set.
+    fn truncated_stoppable(&mut self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
+        self.list.update(x);
+        simd64::cutoff_energy_grad_stoppable(
+            &self.pot, self.isa, self.cut, &self.list, x, grad, &self.stop,
+        )
+    }
 }
 
 /// E_c + tail and its gradient (radial tail included) for cutoff `rc` (a chord), with lists
@@ -136,7 +146,9 @@ impl Backend for CutoffBackend {
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let n = x.len() / 3;
-        let e = self.truncated(x, grad);
+        let e = self
+            .truncated_stoppable(x, grad)
+            .ok_or(crate::error::Error::Interrupted)?;
         let t = self.radial_tail(n);
         for (g, p) in grad.chunks_exact_mut(3).zip(x.chunks_exact(3)) {
             for k in 0..3 {
@@ -148,6 +160,14 @@ impl Backend for CutoffBackend {
 
     fn precision(&self) -> f64 {
         1e-14
+    }
+
+    fn set_stop(&mut self, stop: crate::stop::StopFlag) {
+        self.stop = stop;
+    }
+
+    fn stop_flag(&self) -> crate::stop::StopFlag {
+        self.stop.clone()
     }
 
     fn potential(&self) -> Potential {

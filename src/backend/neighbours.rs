@@ -143,6 +143,48 @@ impl CellGrid {
     }
 }
 
+/// The smallest distance between two of the unit vectors `x` (flat, 3N; ∞ below two
+/// points): what the f32 kernels' shift is chosen from at large α. A cell grid of reach
+/// 2·r0 (N points on the sphere always have a pair closer than ≈ 1.05·r0, Tammes' bound), so
+/// O(N); all pairs where the grid finds none.
+pub fn min_distance(x: &[f64]) -> f64 {
+    let n = x.len() / 3;
+    let brute = || {
+        (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let p = &x[3 * i..3 * i + 3];
+                (i + 1..n)
+                    .map(|j| {
+                        let q = &x[3 * j..3 * j + 3];
+                        let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                        d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .reduce(|| f64::INFINITY, f64::min)
+            .sqrt()
+    };
+    if n <= 512 {
+        return brute();
+    }
+    let reach = (2.0 * crate::potential::default_r0(n)).min(2.0);
+    let grid = CellGrid::new(x, reach);
+    let d2 = (0..n)
+        .into_par_iter()
+        .map(|p| {
+            let mut m = f64::INFINITY;
+            grid.for_each_near(p, |_, d2| m = m.min(d2));
+            m
+        })
+        .reduce(|| f64::INFINITY, f64::min);
+    if d2 < reach * reach {
+        d2.sqrt()
+    } else {
+        brute()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,11 +10,15 @@ use rayon::prelude::*;
 
 pub struct Reference {
     pub pot: Potential,
+    stop: crate::stop::StopFlag,
 }
 
 impl Reference {
     pub fn new(pot: Potential) -> Reference {
-        Reference { pot }
+        Reference {
+            pot,
+            stop: Default::default(),
+        }
     }
 }
 
@@ -54,12 +58,27 @@ impl Backend for Reference {
             .par_chunks_mut(3)
             .enumerate()
             .map(|(i, g)| {
+                // A row is N pair terms (ms at 10⁵): polled once per row.
+                if self.stop.is_set() {
+                    return 0.0;
+                }
                 let (e, gi) = row(&self.pot, &pts, i);
                 g.copy_from_slice(&gi.to_array());
                 e
             })
             .collect();
+        if self.stop.is_set() {
+            return Err(crate::error::Error::Interrupted);
+        }
         Ok(0.5 * rows.into_iter().sum::<NeumaierSum>().value())
+    }
+
+    fn set_stop(&mut self, stop: crate::stop::StopFlag) {
+        self.stop = stop;
+    }
+
+    fn stop_flag(&self) -> crate::stop::StopFlag {
+        self.stop.clone()
     }
 
     fn precision(&self) -> f64 {

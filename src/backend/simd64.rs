@@ -580,13 +580,24 @@ pub(super) struct Consts {
     beta: f64,
     /// −β·log2(e), for e^(−βr) = 2^(r·this)
     beta_log2e: f64,
+    /// The general path's w carries 2^(−shift) ([`Potential::f64_shift`]; 0 on the integer
+    /// kernels).
+    pub(super) shift: f64,
 }
 
 /// The kernel constants of `pot`: (constants, the integer α with its own kernel or 0, the
 /// factor that turns the kernel's w into V).
 pub(super) fn consts(pot: &Potential) -> (Consts, u32, f64) {
-    let sc = pot.scaled();
-    let int_alpha = sc.int_alpha.filter(|&a| a <= MAX_INT_ALPHA).unwrap_or(0);
+    let int_alpha = pot
+        .scaled()
+        .int_alpha
+        .filter(|&a| a <= MAX_INT_ALPHA)
+        .unwrap_or(0);
+    let sc = if int_alpha > 0 {
+        pot.scaled()
+    } else {
+        pot.scaled_with(pot.f64_shift())
+    };
     // The integer kernels leave out `unit`: their factor is scale·unit^α = c, exactly (unit
     // is a power of two).
     let scale = if int_alpha > 0 {
@@ -599,6 +610,7 @@ pub(super) fn consts(pot: &Potential) -> (Consts, u32, f64) {
         alpha: sc.alpha,
         beta: sc.beta,
         beta_log2e: -sc.beta * std::f64::consts::LOG2_E,
+        shift: sc.shift,
     };
     (k, int_alpha, scale)
 }
@@ -649,7 +661,8 @@ pub(super) unsafe fn terms<L: Lanes64, const EXP: bool, const A: u32>(
     } else {
         // (unit/r)^α·e^(−βr) = 2^(α·log2 q − βr·log2 e): one exp2 for both factors.
         let q = L::mul(L::splat(k.unit), y);
-        let mut x = L::mul(L::splat(k.alpha), L::log2(q));
+        // α·log2 q − shift, rounded once (the shift is 0 but at very large α).
+        let mut x = L::fma(L::splat(k.alpha), L::log2(q), L::splat(-k.shift));
         if EXP {
             x = L::fma(L::mul(r2, y), L::splat(k.beta_log2e), x);
         }
@@ -1033,9 +1046,36 @@ pub fn cutoff_energy_grad(
     x: &[f64],
     grad: &mut [f64],
 ) -> f64 {
-    let e = cutoff_cluster_energies(pot, isa, cut, list, x, grad);
-    e.iter().copied().sum::<NeumaierSum>().value()
+    cutoff_energy_grad_stoppable(
+        pot,
+        isa,
+        cut,
+        list,
+        x,
+        grad,
+        &crate::stop::StopFlag::never(),
+    )
+    .expect("never stopped")
 }
+
+/// As [`cutoff_energy_grad`], polling `stop` every few dozen clusters: None (and `grad`
+/// incomplete) once it is set.
+pub fn cutoff_energy_grad_stoppable(
+    pot: &Potential,
+    isa: Isa64,
+    cut: Cutoff,
+    list: &ClusterList,
+    x: &[f64],
+    grad: &mut [f64],
+    stop: &crate::stop::StopFlag,
+) -> Option<f64> {
+    let e = cutoff_cluster_energies_stoppable(pot, isa, cut, list, x, grad, stop)?;
+    Some(e.iter().copied().sum::<NeumaierSum>().value())
+}
+
+/// Clusters evaluated between two polls of the stop flag (512 points against their
+/// neighbours: well under a millisecond).
+const POLL_CLUSTERS: usize = 64;
 
 /// As [`cutoff_energy_grad`], returning the energy of each cluster's pairs (cluster I holds
 /// the pairs of its points with the points of clusters J ≥ I; they sum to E_c).
@@ -1047,6 +1087,29 @@ pub fn cutoff_cluster_energies(
     x: &[f64],
     grad: &mut [f64],
 ) -> Vec<f64> {
+    cutoff_cluster_energies_stoppable(
+        pot,
+        isa,
+        cut,
+        list,
+        x,
+        grad,
+        &crate::stop::StopFlag::never(),
+    )
+    .expect("never stopped")
+}
+
+/// As [`cutoff_cluster_energies`], polling `stop` every [`POLL_CLUSTERS`] clusters (the
+/// clusters of a part still run in order: the bits do not change).
+fn cutoff_cluster_energies_stoppable(
+    pot: &Potential,
+    isa: Isa64,
+    cut: Cutoff,
+    list: &ClusterList,
+    x: &[f64],
+    grad: &mut [f64],
+    stop: &crate::stop::StopFlag,
+) -> Option<Vec<f64>> {
     assert!(
         isa.available(),
         "{} is not available on this CPU",
@@ -1059,7 +1122,7 @@ pub fn cutoff_cluster_energies(
     let nc = list.clusters();
     if x.len() < 6 {
         grad.fill(0.0);
-        return vec![0.0; nc];
+        return Some(vec![0.0; nc]);
     }
     let order = list.order();
     let soa = Soa::gather(x, nc * CLUSTER, |p| order[p] as usize);
@@ -1120,21 +1183,29 @@ pub fn cutoff_cluster_energies(
                 .map_or(w[1], |&j| j as usize + 1);
             let base = w[0] * CLUSTER;
             let mut g = vec![0.0; 3 * (last * CLUSTER - base)];
-            // SAFETY: `isa.available()` was asserted above.
-            unsafe {
-                entry(
-                    &soa,
-                    (k, sw),
-                    (exp, int_alpha),
-                    list,
-                    (w[0], base),
-                    &mut g,
-                    es,
-                )
-            };
+            let mut s0 = 0;
+            while s0 < es.len() && !stop.is_set() {
+                let s1 = (s0 + POLL_CLUSTERS).min(es.len());
+                // SAFETY: `isa.available()` was asserted above.
+                unsafe {
+                    entry(
+                        &soa,
+                        (k, sw),
+                        (exp, int_alpha),
+                        list,
+                        (w[0] + s0, base),
+                        &mut g,
+                        &mut es[s0..s1],
+                    )
+                };
+                s0 = s1;
+            }
             (base, g)
         })
         .collect();
+    if stop.is_set() {
+        return None;
+    }
     let mut g = vec![0.0; 3 * padded];
     for (base, gs) in &windows {
         let stride = gs.len() / 3;
@@ -1154,7 +1225,7 @@ pub fn cutoff_cluster_energies(
         }
     }
     energies.iter_mut().for_each(|e| *e *= scale);
-    energies
+    Some(energies)
 }
 
 #[cfg(test)]

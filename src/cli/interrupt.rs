@@ -7,7 +7,6 @@
 //! - [`requested`]: whether a stop was asked for. The library sees it through an
 //!   [`Observer`] ([`Stop`], or [`Stop::with`] around a progress bar) and ends the run at
 //!   the next step boundary with the best points so far.
-//! - [`restore_default`] before work that cannot poll the flag and writes nothing.
 //! - [`Interrupted`]: the error a command returns after it has saved what it could; `main`
 //!   turns it into exit code [`EXIT_CODE`] (130, as shells report SIGINT).
 //!
@@ -52,19 +51,6 @@ pub fn install() {
         libc::sigemptyset(&mut sa.sa_mask);
         for sig in [libc::SIGINT, libc::SIGTERM] {
             libc::sigaction(sig, &sa, std::ptr::null_mut());
-        }
-    }
-}
-
-/// Gives SIGINT and SIGTERM their default action back: for a stretch of work that cannot
-/// poll the flag (the Hessian's Lanczos iteration) and writes nothing, Ctrl-C should end
-/// the process at once rather than be noted and ignored.
-pub fn restore_default() {
-    #[cfg(unix)]
-    // SAFETY: restoring default dispositions.
-    unsafe {
-        for sig in [libc::SIGINT, libc::SIGTERM] {
-            libc::signal(sig, libc::SIG_DFL);
         }
     }
 }

@@ -231,19 +231,23 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
         eprintln!("interrupted");
         return Err(Interrupted.into());
     }
-    // Lanczos does not poll the flag: from here Ctrl-C ends the process at once (nothing
-    // is being written any more).
-    interrupt::restore_default();
+    // Lanczos polls the flag at every step.
     let hessian = match (a.hessian, potential) {
-        (true, Some(pot)) => Some(
-            hessian::lowest_eigenvalues(
-                &set.points,
-                &pot,
-                HESSIAN_EIGENVALUES,
-                &hessian::LanczosOptions::default(),
-            )
-            .explained()?,
-        ),
+        (true, Some(pot)) => match hessian::lowest_eigenvalues(
+            &set.points,
+            &pot,
+            HESSIAN_EIGENVALUES,
+            &hessian::LanczosOptions {
+                stop: interrupt::flag(),
+                ..Default::default()
+            },
+        ) {
+            Err(unisphere::error::HessianError::Interrupted) => {
+                eprintln!("interrupted during --hessian: nothing was written");
+                return Err(Interrupted.into());
+            }
+            h => Some(h.explained()?),
+        },
         _ => None,
     };
     let group = match a.symmetry {

@@ -425,6 +425,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         nu: g.nu,
         cutoff: g.cutoff.cutoff,
         cutoff_tol: g.cutoff.cutoff_tol,
+        stop: interrupt::flag(),
     };
     let (mut appender, existing) = Appender::open(&output)?;
     // Rows made with other settings: a refusal that names them, or (--rerun-stale) a

@@ -368,6 +368,9 @@ pub struct Settings {
     pub cutoff: cutoff::Mode,
     /// The tolerance `auto` meets on the relative tangential gradient (default gtol/10).
     pub cutoff_tol: Option<f64>,
+    /// Handed to every case's backend, which polls it inside an evaluation (the observer is
+    /// asked only between steps).
+    pub stop: crate::stop::StopFlag,
 }
 
 impl Settings {
@@ -416,6 +419,7 @@ impl Default for Settings {
             nu: 100,
             cutoff: cutoff::Mode::None,
             cutoff_tol: None,
+            stop: Default::default(),
         }
     }
 }
@@ -463,6 +467,7 @@ fn minimize(
         Some(rc) => Box::new(CutoffBackend::new(pot, rc, cutoff::DEFAULT_SKIN * pot.r0)?),
         None => backend::make_with(settings.backend, pot, &settings.gpu)?,
     };
+    backend.set_stop(settings.stop.clone());
     let opts = Options {
         method: case.method,
         ..settings.options.clone()

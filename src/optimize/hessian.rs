@@ -183,6 +183,9 @@ pub struct LanczosOptions {
     /// at the dimension it works in (≤ 2N − 3). Memory: one 3N vector per step of a run.
     pub max_iter: usize,
     pub seed: u64,
+    /// Polled at every Lanczos step (one Hessian-vector product): once set, the search ends
+    /// with [`HessianError::Interrupted`].
+    pub stop: crate::stop::StopFlag,
 }
 
 impl Default for LanczosOptions {
@@ -192,6 +195,7 @@ impl Default for LanczosOptions {
             zero_tol: 1e-6,
             max_iter: 2000,
             seed: 0,
+            stop: Default::default(),
         }
     }
 }
@@ -298,7 +302,7 @@ pub fn lowest_eigenvalues_of(
         runs += 1;
         let room = dim - locked.len();
         let budget = (opts.max_iter - iterations).min(room);
-        let run = lanczos_run(hess, &deflation, start, need, budget, opts.tol, &mut norm);
+        let run = lanczos_run(hess, &deflation, start, need, budget, opts, &mut norm)?;
         iterations += run.steps;
         let mut ritz = run.ritz;
         let bound = opts.tol * norm;
@@ -400,9 +404,10 @@ fn lanczos_run(
     start: Vec<f64>,
     need: usize,
     budget: usize,
-    tol: f64,
+    opts: &LanczosOptions,
     norm_est: &mut f64,
-) -> LanczosRun {
+) -> Result<LanczosRun, HessianError> {
+    let tol = opts.tol;
     let n3 = start.len();
     let op = |v: &[f64], w: &mut [f64]| {
         hess.apply_unchecked(v, w);
@@ -413,6 +418,9 @@ fn lanczos_run(
     let (mut alphas, mut betas): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
     let mut w = vec![0.0; n3];
     loop {
+        if opts.stop.is_set() {
+            return Err(HessianError::Interrupted);
+        }
         let j = basis.len() - 1;
         op(&basis[j], &mut w);
         let a = dot(&w, &basis[j]);
@@ -491,7 +499,7 @@ fn lanczos_run(
             vector: y,
         });
     }
-    LanczosRun { steps: m, ritz }
+    Ok(LanczosRun { steps: m, ritz })
 }
 
 /// Implicit QL with Wilkinson shifts on the symmetric tridiagonal matrix with diagonal `d`

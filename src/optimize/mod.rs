@@ -368,13 +368,27 @@ fn descend_escaping(
         return Ok(out);
     }
     let pot = backend.potential();
-    let lanczos = hessian::LanczosOptions::default();
+    let lanczos = hessian::LanczosOptions {
+        stop: backend.stop_flag(),
+        ..Default::default()
+    };
     loop {
         if out.reason == StopReason::Interrupted {
             return Ok(out);
         }
-        let h =
-            hessian::lowest_eigenvalues(&out.points.points, &pot, HESSIAN_EIGENVALUES, &lanczos)?;
+        let h = match hessian::lowest_eigenvalues(
+            &out.points.points,
+            &pot,
+            HESSIAN_EIGENVALUES,
+            &lanczos,
+        ) {
+            Err(crate::error::HessianError::Interrupted) => {
+                // Stopped inside the check: the points are the run's, unchecked.
+                out.reason = StopReason::Interrupted;
+                return Ok(out);
+            }
+            h => h?,
+        };
         if h.negative == 0 || out.escapes >= opts.escapes || out.steps >= opts.max_steps {
             out.hessian = Some(h);
             return Ok(out);

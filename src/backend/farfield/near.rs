@@ -52,7 +52,8 @@ pub struct NearConsts {
 impl NearConsts {
     pub fn new(pot: &Potential) -> NearConsts {
         let (k, int_alpha, _) = simd64::consts(pot);
-        let sc = pot.scaled();
+        // The general path's w carries the kernel constants' shift (0 but at very large α).
+        let sc = pot.scaled_with(k.shift);
         // Own kernels for α = 1, 2, 3 (the long-range integers); any other α through the
         // general path, whose w is (unit/r)^α.
         let int_alpha = if (1..=3).contains(&int_alpha) {

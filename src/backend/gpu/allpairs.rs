@@ -46,18 +46,20 @@ struct Buffers {
 struct Kernels {
     gpu: Gpu,
     pot: Potential,
-    scaled: Scaled,
     wg: u32,
     forces: wgpu::ComputePipeline,
     reduce_points: wgpu::ComputePipeline,
     reduce_partials: wgpu::ComputePipeline,
     step: wgpu::ComputePipeline,
     pot_params: wgpu::Buffer,
+    /// The shift of the form `pot_params` holds now (see [`Kernels::use_scaled`]).
+    params_shift: std::sync::Mutex<f64>,
 }
 
 pub struct GpuBackend {
     k: Arc<Kernels>,
     bufs: Option<Arc<Buffers>>,
+    stop: crate::stop::StopFlag,
 }
 
 impl GpuBackend {
@@ -81,7 +83,7 @@ impl GpuBackend {
         let pot_params = gpu.init(
             "pot params",
             bytemuck::bytes_of(&scaled.f32_params()),
-            wgpu::BufferUsages::UNIFORM,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         let k = Kernels {
             forces: gpu.pipeline(&forces_mod, "forces", &constants),
@@ -90,13 +92,14 @@ impl GpuBackend {
             step: gpu.pipeline(&step_mod, "step", &constants),
             gpu,
             pot,
-            scaled,
             wg,
             pot_params,
+            params_shift: std::sync::Mutex::new(0.0),
         };
         Ok(GpuBackend {
             k: Arc::new(k),
             bufs: None,
+            stop: Default::default(),
         })
     }
 
@@ -224,6 +227,17 @@ impl GpuBackend {
 }
 
 impl Kernels {
+    /// Puts `sc`'s constants into the uniform the shaders read, where its shift differs
+    /// from the one there (one 32-byte upload, only at large α when the closest pair moved).
+    fn use_scaled(&self, sc: &Scaled) {
+        let mut now = self.params_shift.lock().expect("params shift");
+        if *now != sc.shift {
+            self.gpu
+                .write(&self.pot_params, bytemuck::bytes_of(&sc.f32_params()));
+            *now = sc.shift;
+        }
+    }
+
     /// Records the passes: [step slot → 1−slot], forces, [reductions] on `target`.
     fn encode(
         &self,
@@ -261,16 +275,16 @@ impl Kernels {
         enc.finish()
     }
 
-    /// The state from the 16-byte reduction.
-    fn reduced(&self, b: &Buffers) -> Result<GdState, GpuError> {
+    /// The state from the 16-byte reduction, in the scaled form `sc` the pass ran with.
+    fn reduced(&self, b: &Buffers, sc: &Scaled) -> Result<GdState, GpuError> {
         let bytes = self.gpu.read(&b.result, 16)?;
         let r: &[f32] = bytemuck::cast_slice(&bytes);
         let mean = r[1] as f64 / b.n as f64;
         let rel = if mean > 0.0 { r[2] as f64 / mean } else { 0.0 };
         Ok(GdState {
-            energy: 0.5 * self.scaled.scale * r[0] as f64,
+            energy: 0.5 * sc.scale * r[0] as f64,
             rel_grad: rel,
-            max_grad: self.scaled.grad_factor().abs() * r[2] as f64,
+            max_grad: sc.grad_factor().abs() * r[2] as f64,
         })
     }
 }
@@ -282,12 +296,19 @@ impl Backend for GpuBackend {
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let n = x.len() / 3;
+        let sc = crate::backend::cpu::scaled_at(&self.k.pot, x);
         let b = self.upload(x, 0)?;
         let k = &*self.k;
-        k.gpu.queue.submit([k.encode(&b, None, 0, false)]);
+        k.use_scaled(&sc);
+        let sub = k.gpu.queue.submit([k.encode(&b, None, 0, false)]);
+        // The host waits polling the stop flag: Ctrl-C ends an evaluation of seconds (10⁵
+        // points on lavapipe) within 50 ms; the abandoned dispatches finish on the device.
+        if !k.gpu.wait_stoppable(sub, &self.stop)? {
+            return Err(crate::error::Error::Interrupted);
+        }
         let bytes = k.gpu.read(&b.grad[0], 16 * n as u64)?;
         let rows: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
-        let gf = k.scaled.grad_factor();
+        let gf = sc.grad_factor();
         let mut e = NeumaierSum::default();
         for (g, r) in grad.chunks_exact_mut(3).zip(rows) {
             for c in 0..3 {
@@ -295,7 +316,15 @@ impl Backend for GpuBackend {
             }
             e.add(r[3] as f64);
         }
-        Ok(0.5 * k.scaled.scale * e.value())
+        Ok(0.5 * sc.scale * e.value())
+    }
+
+    fn set_stop(&mut self, stop: crate::stop::StopFlag) {
+        self.stop = stop;
+    }
+
+    fn stop_flag(&self) -> crate::stop::StopFlag {
+        self.stop.clone()
     }
 
     fn kernel_seconds(&mut self, x: &[f64]) -> Result<Option<f64>> {
@@ -372,12 +401,17 @@ impl Backend for GpuBackend {
 impl GpuBackend {
     /// GD with the points on the device, from `start`.
     pub fn device_gd(&mut self, start: &[f64]) -> Result<DeviceGd> {
+        // The shift is chosen at the start and kept: GD's accepted steps lower the energy,
+        // so the largest term grows by far less than f32's headroom above it (2^126).
+        let sc = crate::backend::cpu::scaled_at(&self.k.pot, start);
         let b = self.upload(start, 0)?;
         let k = self.k.clone();
+        k.use_scaled(&sc);
         k.gpu.queue.submit([k.encode(&b, None, 0, true)]);
-        let now = k.reduced(&b)?;
+        let now = k.reduced(&b, &sc)?;
         Ok(DeviceGd {
             k,
+            sc,
             b,
             cur: 0,
             now,
@@ -390,6 +424,8 @@ impl GpuBackend {
 /// GD with the points, gradients and reductions on the device.
 pub struct DeviceGd {
     k: Arc<Kernels>,
+    /// The scaled form of this run (its shift fixed at the start).
+    sc: Scaled,
     b: Arc<Buffers>,
     cur: usize,
     now: GdState,
@@ -407,15 +443,16 @@ impl GdEngine for DeviceGd {
         // x − η∇E with ∇E = grad_factor·grad.xyz.
         let p = StepParams {
             n: b.n as u32,
-            eta: (-eta * k.scaled.grad_factor()) as f32,
+            eta: (-eta * self.sc.grad_factor()) as f32,
             _pad: [0; 2],
         };
+        k.use_scaled(&self.sc);
         k.gpu.write(&b.step_params, bytemuck::bytes_of(&p));
         k.gpu
             .queue
             .submit([k.encode(b, Some(self.cur), 1 - self.cur, true)]);
         self.evaluations += 1;
-        self.next = k.reduced(b)?;
+        self.next = k.reduced(b, &self.sc)?;
         Ok(self.next)
     }
 

@@ -293,6 +293,41 @@ impl Gpu {
         self.check_lost()
     }
 
+    /// Waits for `submission` in slices of 50 ms, polling `stop` between them: Ok(false)
+    /// once it is set (the work goes on on the device, and later submissions queue behind
+    /// it), Ok(true) when the work is done. With a flag that can never be set it returns
+    /// at once (the read that follows waits).
+    pub fn wait_stoppable(
+        &self,
+        submission: wgpu::SubmissionIndex,
+        stop: &crate::stop::StopFlag,
+    ) -> Result<bool, GpuError> {
+        if stop.is_never() {
+            return Ok(true);
+        }
+        let start = std::time::Instant::now();
+        loop {
+            match self.device.poll(wgpu::PollType::Wait {
+                submission_index: Some(submission.clone()),
+                timeout: Some(std::time::Duration::from_millis(50)),
+            }) {
+                Ok(_) => {
+                    self.check_lost()?;
+                    return Ok(true);
+                }
+                Err(wgpu::PollError::Timeout) => {}
+                Err(other) => return Err(GpuError::Wait(other.to_string())),
+            }
+            self.check_lost()?;
+            if stop.is_set() {
+                return Ok(false);
+            }
+            if start.elapsed() > self.timeout {
+                return Err(GpuError::Timeout(self.timeout));
+            }
+        }
+    }
+
     pub fn check_lost(&self) -> Result<(), GpuError> {
         match self.lost.lock().expect("device-lost flag").as_ref() {
             Some(why) => Err(GpuError::Lost(why.clone())),

@@ -220,7 +220,7 @@ impl GpuCutoff {
         let pot_params = gpu.init(
             "pot params",
             bytemuck::bytes_of(&scaled.f32_params()),
-            wgpu::BufferUsages::UNIFORM,
+            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         Ok(GpuCutoff {
             gpu,
@@ -406,6 +406,16 @@ impl Backend for GpuCutoff {
         self.check_fits(n)?;
         let cells = CellOrder::new(x, self.cut.rc);
         self.sorts += 1;
+        // Large α: shifted so that the largest term fits f32 (see `Scaled::f32_shift`).
+        let sc = crate::backend::cpu::scaled_at(&self.pot, x);
+        if sc.shift != self.scaled.shift {
+            self.gpu
+                .write(&self.pot_params, bytemuck::bytes_of(&sc.f32_params()));
+            self.scaled = sc;
+        }
+        if self.cpu.stop_flag().is_set() {
+            return Err(crate::error::Error::Interrupted);
+        }
         let (rows, counts) = self.rows(x, &cells)?;
         let gf = self.scaled.grad_factor();
         let radial = self.cpu.radial_tail(n);
@@ -426,6 +436,16 @@ impl Backend for GpuCutoff {
 
     fn precision(&self) -> f64 {
         1e-7
+    }
+
+    /// Polled before the dispatch (an evaluation is one pass over the neighbours, short);
+    /// the f64 twin gets it from the optimizer.
+    fn set_stop(&mut self, stop: crate::stop::StopFlag) {
+        self.cpu.set_stop(stop);
+    }
+
+    fn stop_flag(&self) -> crate::stop::StopFlag {
+        self.cpu.stop_flag()
     }
 
     fn potential(&self) -> Potential {
