@@ -1594,3 +1594,336 @@ fn class7_long_runs_say_how_long_and_name_the_faster_choice() {
         assert!((left / (per * 9999.0) - 1.0).abs() < 0.1, "{est}");
     }
 }
+
+/// ‖a − b‖/‖b‖ computed on b's scale (large-α gradients reach 1e199: their squares overflow).
+fn rel_err_scaled(a: &[f64], b: &[f64]) -> f64 {
+    let m = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let a: Vec<f64> = a.iter().map(|v| v / m).collect();
+    let b: Vec<f64> = b.iter().map(|v| v / m).collect();
+    common::rel_err(&a, &b)
+}
+
+/// LP(m, n) with every point moved by a seeded random tangent step of up to `jitter`·r0:
+/// seeded random inputs whose closest pairs are not the lattice's.
+fn jittered_lp(m: u32, n: u32, jitter: f64, seed: u64) -> PointSet {
+    let mut set = generate::lp(m, n).unwrap();
+    let r0 = unisphere::potential::default_r0(set.len());
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    for p in set.points.iter_mut() {
+        let d = DVec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        *p = (*p + jitter * r0 * d).normalize();
+    }
+    set
+}
+
+/// The large-α sets: (name, set, potential, α). Every energy is finite in f64 (checked
+/// against the log-sum brute force) and far outside f32's range.
+fn large_alpha_cases() -> Vec<(String, PointSet, unisphere::potential::Kind, f64)> {
+    use unisphere::potential::Kind;
+    let lp = generate::lp(5, 5).unwrap();
+    let sp = generate::spiral(300).unwrap();
+    let j1 = jittered_lp(6, 5, 0.1, 21);
+    let j2 = jittered_lp(5, 4, 0.15, 5);
+    vec![
+        ("lp(5,5)".into(), lp.clone(), Kind::V3, 1000.0),
+        ("lp(5,5)".into(), lp.clone(), Kind::V3, 320.0),
+        ("spiral(300)".into(), sp.clone(), Kind::V4, 700.0),
+        ("spiral(300)".into(), sp, Kind::V3, 513.5),
+        ("jittered lp(6,5)".into(), j1.clone(), Kind::V3, 320.0),
+        ("jittered lp(6,5)".into(), j1, Kind::V3, 1000.0),
+        ("jittered lp(5,4)".into(), j2.clone(), Kind::V4, 700.0),
+        // Riesz s = 250 (V1): r^−250 itself, no r0 to scale by.
+        ("lp(5,5)".into(), lp, Kind::V1, 250.0),
+    ]
+}
+
+/// Class 5 on the f32 kernels: the cpu kernel and the GPU's all-pairs and cutoff shaders
+/// (lavapipe) give the f64 energy and gradient at α = 320…1200, where (r0/r)^α leaves f32's
+/// range, to f32's resolution at that α (a pair term carries ~α·1e-7), without the cpu
+/// kernel's f64 fallback.
+#[test]
+fn class5_large_alpha_on_the_f32_kernels() {
+    use backend::gpu::{cutoff::GpuCutoff, GpuBackend, GpuOptions};
+    use backend::Backend;
+    use unisphere::potential::Potential;
+    let gpu_opts = GpuOptions::default();
+    for (name, set, kind, alpha) in large_alpha_cases() {
+        let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
+        let u = if kind == unisphere::potential::Kind::V1 {
+            1.0
+        } else {
+            pot.r0
+        };
+        let exact = log_sum_energy(&set.points, u, alpha, pot.beta());
+        assert!(
+            exact.is_finite() && exact > 1e40,
+            "{name} {kind} α={alpha}: {exact:e}"
+        );
+        let x = set.to_flat();
+        let mut g_ref = vec![0.0; x.len()];
+        let e_ref = backend::reference::Reference::new(pot)
+            .energy_grad(&x, &mut g_ref)
+            .unwrap();
+        assert!(((e_ref - exact) / exact).abs() < 1e-9, "{name}: reference");
+        // f32 pair terms: the probe test's per-term bound, (2 + α + βr)·3e-7, twice.
+        let tol = (2.0 + alpha + 2.0) * 6e-7;
+        let check = |what: &str, e: f64, g: &[f64]| {
+            let (de, dg) = (((e - e_ref) / e_ref).abs(), rel_err_scaled(g, &g_ref));
+            assert!(
+                de < tol && dg < tol,
+                "{name} {kind} α={alpha} {what}: energy {e:e} vs {e_ref:e} ({de:.1e}), \
+                 gradient {dg:.1e} (tolerance {tol:.1e})"
+            );
+        };
+        let mut cpu = backend::cpu::Fast::new(pot);
+        let mut g = vec![0.0; x.len()];
+        let e = cpu.energy_grad(&x, &mut g).unwrap();
+        check("cpu", e, &g);
+        assert_eq!(
+            cpu.f64_fallbacks(),
+            0,
+            "{name}: the cpu kernel fell back to f64"
+        );
+        let mut gpu = GpuBackend::new(pot, &gpu_opts).unwrap();
+        let e = gpu.energy_grad(&x, &mut g).unwrap();
+        check("gpu", e, &g);
+        // Cutoff past the diameter: every pair, so the same energy (no tail).
+        let mut gc = GpuCutoff::new(pot, 2.5, 0.0, &gpu_opts).unwrap();
+        let e = gc.energy_grad(&x, &mut g).unwrap();
+        check("gpu-cutoff", e, &g);
+    }
+}
+
+/// Class 5 through the optimizer on f32: `cpu` and `gpu` runs at α = 320 and 1000 work
+/// (their f32 phase on the shifted terms, the polish in f64): they converge (gtol met in
+/// f64), lower the energy, and report the brute-force energy of their own output. (Large α
+/// has many minima close together: an f32 phase may settle in another one than an f64
+/// run, so the minima are not compared.)
+#[test]
+fn class5_large_alpha_f32_runs_reach_a_minimum() {
+    use backend::BackendKind;
+    use unisphere::potential::{Kind, Potential};
+    for (set, alpha) in [
+        (jittered_lp(3, 2, 0.1, 8), 320.0),
+        (jittered_lp(3, 3, 0.1, 3), 1000.0),
+    ] {
+        let pot = Potential::new(Kind::V3, Some(alpha), None, set.len()).unwrap();
+        let e_start = log_sum_energy(&set.points, pot.r0, alpha, 0.0);
+        let opts = optimize::Options {
+            max_steps: 20_000,
+            ..Default::default()
+        };
+        for kind in [BackendKind::Cpu, BackendKind::Gpu] {
+            let mut b = backend::make(kind, pot).unwrap();
+            let t = Instant::now();
+            let out = optimize::optimize(&set, b.as_mut(), &opts).unwrap();
+            eprintln!(
+                "N={} α={alpha} {}: {:?} after {} steps ({:?}), E {:e} from {e_start:e}",
+                set.len(),
+                kind.name(),
+                out.reason,
+                out.steps,
+                t.elapsed(),
+                out.energy
+            );
+            assert_eq!(
+                out.reason,
+                optimize::StopReason::Converged,
+                "{} α={alpha}",
+                kind.name()
+            );
+            let exact = log_sum_energy(&out.points.points, pot.r0, alpha, 0.0);
+            // A run that met gtol in f32 reports the f32 energy (to ~α·1e-7), a polished one
+            // the f64 energy.
+            let last = out.phases.last().unwrap().precision;
+            let tol = if last == backend::Precision::F32 {
+                (4.0 + alpha) * 6e-7
+            } else {
+                1e-9
+            };
+            assert!(
+                ((out.energy - exact) / exact).abs() < tol,
+                "{} α={alpha}: reported {:e}, brute force {exact:e}; phases {:?}",
+                kind.name(),
+                out.energy,
+                out.phases
+            );
+            assert!(out.energy < e_start / 10.0);
+        }
+    }
+}
+
+/// Class 5, cpu-f64-simd's sum: energies between ~1e158 and 1e308 whose terms (unit/r)^α
+/// were V·(unit/r0)^α and overflowed (LP(8, 6): r0/unit = 0.79; spiral(300): 0.88).
+#[test]
+fn class5_cpu_f64_simd_sums_energies_past_1e158() {
+    use backend::Backend;
+    use unisphere::potential::{Kind, Potential};
+    let lp = generate::lp(8, 6).unwrap();
+    let sp = generate::spiral(300).unwrap();
+    for (set, kind, alpha) in [
+        (&lp, Kind::V3, 1300.0),
+        (&lp, Kind::V3, 1600.0),
+        (&sp, Kind::V3, 1000.0),
+        (&sp, Kind::V4, 1050.0),
+    ] {
+        let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
+        let exact = log_sum_energy(&set.points, pot.r0, alpha, pot.beta());
+        assert!(
+            exact > 1e158 && exact.is_finite(),
+            "{kind} α={alpha}: {exact:e}"
+        );
+        let x = set.to_flat();
+        let mut b = backend::cpu64::Fast64::new(pot);
+        let mut g = vec![0.0; x.len()];
+        let e = b.energy_grad(&x, &mut g).unwrap();
+        let mut g_ref = vec![0.0; x.len()];
+        backend::reference::Reference::new(pot)
+            .energy_grad(&x, &mut g_ref)
+            .unwrap();
+        assert!(
+            ((e - exact) / exact).abs() < 1e-9,
+            "{kind} α={alpha}: {e:e} vs {exact:e}"
+        );
+        assert!(
+            rel_err_scaled(&g, &g_ref) < 1e-9,
+            "{kind} α={alpha}: gradient"
+        );
+    }
+}
+
+/// The `.rescued-` files in `dir`.
+fn rescued_in(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.to_string_lossy().contains(".rescued-"))
+        .collect()
+}
+
+/// Class 2 for `generate`, `plot` and `paper`: outputs checked before any work (a place
+/// that takes no file is refused at once, nothing written), and a write that fails only at
+/// the end (a symlink to /dev/full opens fine) leaves the result in a rescue file that the
+/// error names, the other outputs still written, exit code 1.
+#[test]
+fn class2_generate_plot_and_paper_outputs_are_checked_and_rescued() {
+    let dir = tempfile::tempdir().unwrap();
+    let pts = write_csv(&dir, "p.csv", &generate::spiral(200).unwrap().points);
+    // Refused before any work.
+    for args in [
+        vec!["generate", "random", "--count", "1000", "-o", "/proc/g.csv"],
+        vec!["plot", "voronoi", "-i", &pts, "-o", "/proc/v.png"],
+        vec!["plot", "distances", "-i", &pts, "-o", "/proc/d.svg"],
+        vec!["paper", "--out", "/proc/paper-out", "-q"],
+    ] {
+        let t = Instant::now();
+        let o = run(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("/proc/") && err.contains("choose another place"),
+            "{args:?}: {err}"
+        );
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "{args:?}: not refused at once"
+        );
+    }
+    // `plot distances` checks its sibling outputs too: a missing folder for none of them,
+    // but a sibling that cannot be written (a directory in its place).
+    let d = tmp(&dir, "d.png");
+    std::fs::create_dir(tmp(&dir, "d-types.png")).unwrap();
+    let o = run(&["plot", "distances", "-i", &pts, "-o", d.to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("d-types.png"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.exists(), "nothing drawn before the check");
+
+    // Failing at the end: generate.
+    let full = tmp(&dir, "full.csv");
+    std::os::unix::fs::symlink("/dev/full", &full).unwrap();
+    let o = bin()
+        .current_dir(dir.path())
+        .args(["generate", "random", "--count", "500", "--seed", "4", "-o"])
+        .arg(&full)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let r = rescued_in(dir.path());
+    assert_eq!(r.len(), 1, "{err}");
+    let name = r[0].file_name().unwrap().to_str().unwrap().to_string();
+    assert!(name.starts_with("full.rescued-") && name.ends_with(".csv"));
+    assert!(err.contains(&name), "the rescue file is not named: {err}");
+    let (got, _) = PointSet::read(&r[0]).unwrap();
+    assert!(
+        got == generate::random(500, 4).unwrap(),
+        "the rescued points are the result"
+    );
+    std::fs::remove_file(&r[0]).unwrap();
+
+    // plot distances: the first figure rescued, its two siblings written where they belong.
+    let fig = tmp(&dir, "fig.svg");
+    std::os::unix::fs::symlink("/dev/full", &fig).unwrap();
+    let o = bin()
+        .current_dir(dir.path())
+        .args(["plot", "distances", "-i", &pts, "-o"])
+        .arg(&fig)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let r = rescued_in(dir.path());
+    assert_eq!(r.len(), 1, "{err}");
+    let name = r[0].file_name().unwrap().to_str().unwrap().to_string();
+    assert!(
+        name.starts_with("fig.rescued-") && name.ends_with(".svg") && err.contains(&name),
+        "{err}"
+    );
+    let svg = std::fs::read_to_string(&r[0]).unwrap();
+    assert!(
+        svg.starts_with("<svg") || svg.contains("<svg"),
+        "a whole figure"
+    );
+    for sib in ["fig-types.svg", "fig-random.svg"] {
+        assert!(
+            std::fs::read_to_string(tmp(&dir, sib))
+                .unwrap()
+                .contains("</svg>"),
+            "{sib}"
+        );
+    }
+    std::fs::remove_file(&r[0]).unwrap();
+
+    // paper: data.json fails at the end; the sweep tables are kept and the error says so.
+    let out = tmp(&dir, "paper");
+    std::fs::create_dir(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("data.json")).unwrap();
+    let o = run(&[
+        "paper",
+        "--out",
+        out.to_str().unwrap(),
+        "--scale",
+        "test",
+        "-q",
+    ]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("data.json") && err.contains("rerun the same command"),
+        "{err}"
+    );
+    let tables: Vec<_> = std::fs::read_dir(out.join("tables")).unwrap().collect();
+    assert!(!tables.is_empty(), "the sweep tables are kept");
+    assert!(
+        !out.join("index.md").exists(),
+        "nothing after the failed write"
+    );
+}

@@ -264,9 +264,19 @@ pub fn run(args: GenerateArgs) -> anyhow::Result<()> {
     match &out.output {
         Some(path) => {
             // A large file takes a while: Ctrl-C abandons it and removes the temporary file.
-            if set.write_stoppable(path, format, &interrupt::requested)? == Written::Abandoned {
-                eprintln!("interrupted: nothing written to {}", path.display());
-                return Err(Interrupted.into());
+            match set.write_stoppable(path, format, &interrupt::requested) {
+                Ok(Written::Abandoned) => {
+                    eprintln!("interrupted: nothing written to {}", path.display());
+                    return Err(Interrupted.into());
+                }
+                Ok(_) => {}
+                // Checked before the work, and failed all the same (a full disk): the points
+                // go to a rescue file, and the exit code says it failed.
+                Err(e) if path.as_os_str() != "-" => {
+                    let f = format.expect("checked with the output");
+                    anyhow::bail!("{}", super::rescue::rescue(&set, f, path, &e));
+                }
+                Err(e) => return Err(e.into()),
             }
             if path.as_os_str() != "-" {
                 eprintln!("{what}: wrote {} points to {}", set.len(), path.display());

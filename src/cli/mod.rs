@@ -14,6 +14,7 @@ mod paper;
 mod perturb;
 mod plot;
 mod progress;
+mod rescue;
 mod search;
 mod sweep;
 mod view;

@@ -12,6 +12,7 @@ use super::args::{read_points, BackendArgs, CutoffArgs, Explain, LimitArgs, Pote
 use super::generate::Generator;
 use super::interrupt::{self, Interrupted};
 use super::progress::Bar;
+use super::rescue::rescue;
 use anyhow::Context;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -597,35 +598,6 @@ fn optimize_and_report(
         );
     }
     Ok(())
-}
-
-/// Writes `points` to a rescue file when `path` failed, and says where: the finished
-/// work is never lost to an output that cannot be written. Returns the line to report.
-fn rescue(points: &PointSet, format: Format, path: &Path, e: &points::PointsError) -> String {
-    let ext = match format {
-        Format::Npy => "npy",
-        Format::Json => "json",
-        Format::Xyz | Format::XyzMolecular => "xyz",
-        _ => "csv",
-    };
-    let stem = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .filter(|s| !s.is_empty() && *s != "-")
-        .unwrap_or("points");
-    let name = format!("{stem}.rescued-{}.{ext}", std::process::id());
-    // The current folder first, then the temporary one.
-    for dir in [PathBuf::from("."), std::env::temp_dir()] {
-        let p = dir.join(&name);
-        if points.write_as(&p, Some(format)).is_ok() {
-            return format!(
-                "{e}\nthe {} points are saved in {} instead; move them where they belong",
-                points.len(),
-                p.display()
-            );
-        }
-    }
-    format!("{e}\nand no rescue file could be written (in . or the temporary folder): the points are lost")
 }
 
 /// What to do when a run stopped short of gtol.

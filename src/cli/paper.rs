@@ -46,10 +46,37 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
             a.out.display()
         );
     }
+    // Every output checked before the sweeps (an hour at --scale full): the folders are
+    // made, and each place takes a file.
+    let (tables, figures) = (a.out.join("tables"), a.out.join("figures"));
+    for d in [&tables, &figures] {
+        std::fs::create_dir_all(d).map_err(|e| {
+            anyhow::anyhow!(
+                "--out {}: cannot create {}: {e}; choose another place",
+                a.out.display(),
+                d.display()
+            )
+        })?;
+    }
+    for p in [
+        tables.join("sweep.csv"),
+        figures.join("figure.png"),
+        a.out.join("data.json"),
+        a.out.join("index.md"),
+    ] {
+        unisphere::points::check_writable(&p).map_err(|e| {
+            anyhow::anyhow!(
+                "--out {}: {} cannot be written: {e}; choose another place",
+                a.out.display(),
+                p.display()
+            )
+        })?;
+    }
     let plan = paper::plan(a.scale);
     let settings = Settings {
         backend: a.backend,
         gpu: gpu_options(None),
+        stop: interrupt::flag(),
         ..Settings::default()
     };
     let jobs = a
@@ -89,6 +116,24 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
                 a.out.join("tables").display()
             );
             return Err(Interrupted.into());
+        }
+        // A write that fails after the checks (a full disk): the finished sweep rows are
+        // whole in tables/ (each row is written once, whole), and a rerun resumes them.
+        Err(
+            e @ (unisphere::experiments::ExperimentError::Io { .. }
+            | unisphere::experiments::ExperimentError::Plot(
+                unisphere::report::plot::PlotError::Write { .. },
+            )),
+        ) => {
+            if let Some(b) = &bar {
+                b.abandon();
+            }
+            anyhow::bail!(
+                "{e}\nthe finished sweep rows are kept in {}; free the space (or fix the \
+                 folder) and rerun the same command: the sweeps resume and the figures, \
+                 data.json and index.md are written",
+                tables.display()
+            );
         }
         r => r?,
     };

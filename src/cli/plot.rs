@@ -3,9 +3,10 @@
 use super::args::read_points;
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use unisphere::experiments::figures;
 use unisphere::experiments::table;
+use unisphere::points;
 use unisphere::report::plot;
 
 #[derive(Args, Debug)]
@@ -123,8 +124,76 @@ fn sibling(out: &std::path::Path, suffix: &str) -> PathBuf {
     out.with_file_name(format!("{stem}-{suffix}.{ext}"))
 }
 
+/// The figures a command writes: OUTPUT, and for `distances` its two siblings.
+fn outputs(what: &PlotCommand) -> Vec<PathBuf> {
+    match what {
+        PlotCommand::Table { output, .. }
+        | PlotCommand::Voronoi { output, .. }
+        | PlotCommand::Qmc { output, .. }
+        | PlotCommand::Structure { output, .. } => vec![output.clone()],
+        PlotCommand::Distances { output, .. } => vec![
+            output.clone(),
+            sibling(output, "types"),
+            sibling(output, "random"),
+        ],
+    }
+}
+
+/// Before any work: a figure format, an existing folder, and a place that takes a file.
+fn probe(output: &Path) -> anyhow::Result<()> {
+    plot::Format::from_path(output)?;
+    anyhow::ensure!(
+        !output.is_dir(),
+        "-o {}: is a directory; give a file name in it, such as DIR/figure.png",
+        output.display()
+    );
+    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        anyhow::ensure!(
+            dir.is_dir(),
+            "-o {}: the folder {} does not exist; create it first",
+            output.display(),
+            dir.display()
+        );
+    }
+    points::check_writable(output).map_err(|e| {
+        anyhow::anyhow!(
+            "-o {}: cannot be written: {e}; choose another place",
+            output.display()
+        )
+    })
+}
+
+/// Draws with `draw` into `output`; where the write fails (checked before, failing all the
+/// same), into a rescue file, the failure noted in `failed` (the other figures are still
+/// drawn, and the command exits 1).
+fn save(
+    output: &Path,
+    draw: impl Fn(&Path) -> Result<(), plot::PlotError>,
+    failed: &mut Vec<String>,
+) -> anyhow::Result<()> {
+    match draw(output) {
+        Ok(()) => eprintln!("wrote {}", output.display()),
+        Err(e @ plot::PlotError::Write { .. }) => {
+            let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("png");
+            failed.push(super::rescue::rescue_with(
+                output,
+                ext,
+                "the figure is",
+                &e.to_string(),
+                &draw,
+            ));
+        }
+        Err(e) => return Err(e.into()),
+    }
+    Ok(())
+}
+
 pub fn run(a: PlotArgs) -> anyhow::Result<()> {
-    let written = match a.what {
+    for o in outputs(&a.what) {
+        probe(&o)?;
+    }
+    let mut failed = Vec::new();
+    match a.what {
         PlotCommand::Table {
             input,
             x,
@@ -142,8 +211,7 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
             );
             let fig = figures::table(&rows, (&x, &y), by.as_deref(), (log_x, log_y))
                 .map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
-            plot::render(&fig, &output)?;
-            vec![output]
+            save(&output, |p| plot::render(&fig, p), &mut failed)?;
         }
         PlotCommand::Voronoi {
             input,
@@ -159,8 +227,9 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
             let vor = unisphere::measure::voronoi::voronoi(&set.points)
                 .with_context(|| format!("{}: Voronoi cells", input.display()))?;
             let title = format!("{}: {} defects", name_of(&input), vor.defects.len());
-            plot::voronoi_sphere(&set.points, &vor.degree, v.normalize(), &title, &output)?;
-            vec![output]
+            let draw =
+                |p: &Path| plot::voronoi_sphere(&set.points, &vor.degree, v.normalize(), &title, p);
+            save(&output, draw, &mut failed)?;
         }
         PlotCommand::Distances { input, output } => {
             let mut sets = Vec::new();
@@ -169,10 +238,12 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
                 sets.push(figures::distances(&name_of(p), &set, None)?);
             }
             let (types, laws) = (sibling(&output, "types"), sibling(&output, "random"));
-            plot::render(&figures::distance_histograms(&sets), &output)?;
-            plot::render(&figures::pair_types(&sets), &types)?;
-            plot::render(&figures::random_laws(&sets), &laws)?;
-            vec![output, types, laws]
+            let hist = figures::distance_histograms(&sets);
+            save(&output, |p| plot::render(&hist, p), &mut failed)?;
+            let fig = figures::pair_types(&sets);
+            save(&types, |p| plot::render(&fig, p), &mut failed)?;
+            let fig = figures::random_laws(&sets);
+            save(&laws, |p| plot::render(&fig, p), &mut failed)?;
         }
         PlotCommand::Qmc { input, output } => {
             let mut points = Vec::new();
@@ -185,8 +256,8 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
                         .with_context(|| format!("{}: QMC measures", p.display()))?,
                 );
             }
-            plot::render(&figures::qmc_vs_n(&points), &output)?;
-            vec![output]
+            let fig = figures::qmc_vs_n(&points);
+            save(&output, |p| plot::render(&fig, p), &mut failed)?;
         }
         PlotCommand::Structure {
             input,
@@ -201,12 +272,12 @@ pub fn run(a: PlotArgs) -> anyhow::Result<()> {
                 let set = read_points(p, None)?;
                 sets.push(figures::hyper(&name_of(p), &set, lmax, caps));
             }
-            plot::render(&figures::hyperuniformity(&sets), &output)?;
-            vec![output]
+            let fig = figures::hyperuniformity(&sets);
+            save(&output, |p| plot::render(&fig, p), &mut failed)?;
         }
-    };
-    for w in written {
-        eprintln!("wrote {}", w.display());
+    }
+    if !failed.is_empty() {
+        anyhow::bail!("{}", failed.join("\n"));
     }
     Ok(())
 }

@@ -93,25 +93,34 @@ impl Observer for Bar {
         }
         if let Some(bar) = &self.bar {
             bar.set_position(row.step as u64);
-            let t0 = self.run_start.map_or(0.0, |r| r.1);
-            let timing = match step_estimate(row, t0, self.max_steps) {
-                Some((per, left)) => format!(
-                    "  {}/step, ≤ {} to the step limit",
-                    human_seconds(per),
-                    human_seconds(left)
-                ),
-                None => String::new(),
-            };
-            let restart = if self.restarts > 1 {
-                format!("  restart {}/{}", self.restart, self.restarts)
-            } else {
-                String::new()
-            };
-            bar.set_message(format!(
-                "E = {:.12e}  |g|rel = {:.2e}{timing}{restart}",
-                row.energy, row.grad
-            ));
+            bar.set_message(self.status(row));
         }
+    }
+}
+
+impl Bar {
+    /// The bar's message at `row` (what a terminal shows after the step counter): energy,
+    /// gradient, the time per step and to the step limit from the current restart's steps,
+    /// and which restart runs.
+    pub fn status(&self, row: &TraceRow) -> String {
+        let t0 = self.run_start.map_or(0.0, |r| r.1);
+        let timing = match step_estimate(row, t0, self.max_steps) {
+            Some((per, left)) => format!(
+                "  {}/step, ≤ {} to the step limit",
+                human_seconds(per),
+                human_seconds(left)
+            ),
+            None => String::new(),
+        };
+        let restart = if self.restarts > 1 {
+            format!("  restart {}/{}", self.restart, self.restarts)
+        } else {
+            String::new()
+        };
+        format!(
+            "E = {:.12e}  |g|rel = {:.2e}{timing}{restart}",
+            row.energy, row.grad
+        )
     }
 }
 
@@ -120,5 +129,77 @@ impl Drop for Bar {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(step: usize, seconds: f64) -> TraceRow {
+        TraceRow {
+            step,
+            energy: 1.5,
+            grad: 2e-3,
+            step_size: 0.1,
+            evaluations: step + 1,
+            seconds,
+        }
+    }
+
+    #[test]
+    fn class7_human_seconds_picks_the_unit() {
+        assert_eq!(human_seconds(0.0123), "12 ms");
+        assert_eq!(human_seconds(3.21), "3.2 s");
+        assert_eq!(human_seconds(119.9), "119.9 s");
+        assert_eq!(human_seconds(240.0), "4 min");
+        assert_eq!(human_seconds(3.0 * 3600.0), "3.0 h");
+        assert_eq!(human_seconds(3.1 * 86400.0), "3.1 d");
+        assert_eq!(human_seconds(f64::INFINITY), "?");
+        assert_eq!(human_seconds(f64::NAN), "?");
+    }
+
+    #[test]
+    fn class7_step_estimate_is_time_per_step_times_steps_left() {
+        assert_eq!(step_estimate(&row(0, 5.0), 0.0, 100), None);
+        // 4 steps in 9 − 1 = 8 s: 2 s a step, 96 steps left.
+        let (per, left) = step_estimate(&row(4, 9.0), 1.0, 100).unwrap();
+        assert_eq!((per, left), (2.0, 192.0));
+        // Past the limit nothing is left; a clock that went back counts as 0 s.
+        assert_eq!(step_estimate(&row(120, 12.0), 0.0, 100), Some((0.1, 0.0)));
+        assert_eq!(step_estimate(&row(3, 0.5), 1.0, 10), Some((0.0, 0.0)));
+    }
+
+    /// The 2·10⁵-point all-pairs run of issue 21 (9 s a step, 10 000 steps): the bar says
+    /// the day it will take, and with --restarts which restart runs, counted from the trace
+    /// (the step count falls back to 0 at each restart).
+    #[test]
+    fn class7_the_bar_shows_the_estimate_and_the_restart() {
+        let mut b = Bar::new(false, 10_000).restarts(3);
+        b.on_step(&row(0, 0.0));
+        assert_eq!(
+            b.status(&row(0, 0.0)),
+            "E = 1.500000000000e0  |g|rel = 2.00e-3  restart 1/3"
+        );
+        b.on_step(&row(1, 9.0));
+        let s = b.status(&row(2, 18.0));
+        assert_eq!(
+            s,
+            "E = 1.500000000000e0  |g|rel = 2.00e-3  9.0 s/step, ≤ 25.0 h to the step limit  restart 1/3"
+        );
+        // The second restart's clock starts at its own step 0 (trace seconds run on).
+        b.on_step(&row(0, 100.0));
+        b.on_step(&row(5, 110.0));
+        assert_eq!(
+            b.status(&row(5, 110.0)),
+            "E = 1.500000000000e0  |g|rel = 2.00e-3  2.0 s/step, ≤ 5.6 h to the step limit  restart 2/3"
+        );
+        // One run: no restart counter.
+        let mut one = Bar::new(false, 50);
+        one.on_step(&row(0, 0.0));
+        assert_eq!(
+            one.status(&row(10, 1.0)),
+            "E = 1.500000000000e0  |g|rel = 2.00e-3  100 ms/step, ≤ 4.0 s to the step limit"
+        );
     }
 }
