@@ -206,6 +206,9 @@ pub enum HessianError {
     BadLength { got: usize, expected: usize },
     #[error("invalid Lanczos options: {0}")]
     BadOptions(&'static str),
+    /// The stop flag of [`LanczosOptions`](crate::optimize::hessian::LanczosOptions) was set.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// A [`Plan`](crate::plan::Plan) that cannot be carried out.

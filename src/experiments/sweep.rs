@@ -365,6 +365,9 @@ pub struct Settings {
     pub options: Options,
     /// ν of the separation ratio R.
     pub nu: usize,
+    /// Handed to every case's backend, which polls it inside an evaluation (the observer is
+    /// asked only between steps).
+    pub stop: crate::stop::StopFlag,
 }
 
 impl Settings {
@@ -409,6 +412,7 @@ impl Default for Settings {
             plan: Plan::default(),
             options: Options::default(),
             nu: 100,
+            stop: Default::default(),
         }
     }
 }
@@ -456,6 +460,7 @@ fn minimize(
         .plan
         .prepare(pot, set.len())?
         .resolve(set, settings.options.gtol)?;
+    ev.backend().set_stop(settings.stop.clone());
     let opts = Options {
         method: case.method,
         ..settings.options.clone()
