@@ -11,7 +11,7 @@
 //! chooses an evaluator on its own.
 
 use crate::backend::cutoff::{self, Bound, CutoffBackend, Mode, Resolved};
-use crate::backend::farfield::{FarField, FarFieldError, Sampled, MIN_TOL};
+use crate::backend::farfield::{self, FarField, FarFieldError, Sampled, MIN_TOL};
 use crate::backend::gpu::{self, GpuBackend, GpuCutoff, GpuOptions};
 use crate::backend::{self, Backend, BackendKind};
 use crate::error::{PlanError, Result};
@@ -76,8 +76,14 @@ pub enum Sum {
         /// On the GPU (gpu-cutoff, finished in f64 on the same cutoff).
         gpu: bool,
     },
-    /// The fast multipole sum, its error measured at the start against exact sums.
-    FarField { tol: f64, start: Sampled },
+    /// The fast multipole sum, its error measured at the start against exact sums; `auto`:
+    /// chosen by a cutoff's `auto` for a long-range potential past the measured crossover
+    /// with all pairs ([`farfield::crossover`]).
+    FarField {
+        tol: f64,
+        auto: bool,
+        start: Sampled,
+    },
 }
 
 impl Plan {
@@ -177,21 +183,41 @@ impl Prepared<'_> {
                     gpu: plan.backend == BackendKind::Gpu,
                 }
             }
-            Resolved::AllPairs { reason } => match plan.far_field {
-                // The far field's error is measured at the start, not assumed.
-                Some(tol) => {
-                    let f = FarField::new(pot, tol)?;
-                    let sampled = f.sample_error(&x, &f.evaluate(&x), FAR_FIELD_SAMPLES);
-                    return Ok(Evaluator {
-                        inner: Inner::FarField(f),
-                        sum: Sum::FarField {
-                            tol,
-                            start: sampled,
-                        },
-                    });
+            Resolved::AllPairs { reason } => {
+                // auto on the CPU: a long-range potential past the crossover goes to the far
+                // field, at the tolerance auto meets (a GPU keeps its all-pairs sum).
+                let on_cpu = all_pairs
+                    .as_ref()
+                    .is_some_and(|b| b.pair_precision() == backend::Precision::F64);
+                let auto_far = plan.cutoff == Mode::Auto
+                    && plan.backend == BackendKind::Auto
+                    && on_cpu
+                    && !plan.needs_all_pairs
+                    && cutoff::long_range(&pot)
+                    && pot.alpha > 0.0
+                    && start.len() >= farfield::crossover(&pot);
+                let far = match plan.far_field {
+                    Some(tol) => Some((tol, false)),
+                    None if auto_far => Some((tol.clamp(MIN_TOL, 1e-2), true)),
+                    None => None,
+                };
+                match far {
+                    // The far field's error is measured at the start, not assumed.
+                    Some((tol, auto)) => {
+                        let f = FarField::new(pot, tol)?;
+                        let sampled = f.sample_error(&x, &f.evaluate(&x), FAR_FIELD_SAMPLES);
+                        return Ok(Evaluator {
+                            inner: Inner::FarField(f),
+                            sum: Sum::FarField {
+                                tol,
+                                auto,
+                                start: sampled,
+                            },
+                        });
+                    }
+                    None => Sum::AllPairs { reason },
                 }
-                None => Sum::AllPairs { reason },
-            },
+            }
         };
         match (all_pairs, &sum) {
             (Some(b), Sum::AllPairs { .. }) => Ok(Evaluator {

@@ -212,10 +212,10 @@ fn the_far_field_records_its_tolerance_and_the_error_measured_at_the_start() {
         ..Plan::default()
     };
     let mut ev = resolve(&p, pot, &set).unwrap();
-    let Sum::FarField { tol, start } = ev.sum.clone() else {
+    let Sum::FarField { tol, auto, start } = ev.sum.clone() else {
         panic!("{:?}", ev.sum)
     };
-    assert_eq!(tol, 1e-6);
+    assert_eq!((tol, auto), (1e-6, false));
     assert_eq!(start.k, plan::FAR_FIELD_SAMPLES);
     // The measured error is honest: the exact error at the sampled points is within it,
     // and it meets the tolerance.
@@ -325,4 +325,34 @@ fn measure_on_a_cutoff_reports_the_cutoff_energy_and_its_bound() {
     // Everything else is the same measure.
     assert_eq!(cut.report.first_peak.std, all.report.first_peak.std);
     assert_eq!(cut.report.voronoi.counts, all.report.voronoi.counts);
+}
+
+#[test]
+fn auto_takes_the_far_field_for_long_range_past_the_crossover() {
+    // Coulomb at N = 20 252 ≥ farfield::crossover: auto's tolerance goes to the far field.
+    let set = jittered_lp(45, 0, 14);
+    let pot = coulomb(set.len());
+    assert!(set.len() >= unisphere::backend::farfield::crossover(&pot));
+    let ev = resolve(&plan(Mode::Auto), pot, &set).unwrap();
+    match &ev.sum {
+        Sum::FarField { tol, auto, start } => {
+            assert_eq!((*tol, *auto), (1e-7, true));
+            assert!(start.rel_tangential <= 1e-7, "{start:?}");
+        }
+        s => panic!("{s:?}"),
+    }
+    assert!(ev.name().starts_with("cpu-f64-fmm"), "{}", ev.name());
+    // Not asked for a cutoff, or needing every pair: all pairs.
+    assert!(matches!(
+        resolve(&plan(Mode::None), pot, &set).unwrap().sum,
+        Sum::AllPairs { reason: None }
+    ));
+    let hessian = Plan {
+        needs_all_pairs: true,
+        ..plan(Mode::Auto)
+    };
+    assert!(matches!(
+        resolve(&hessian, pot, &set).unwrap().sum,
+        Sum::AllPairs { reason: Some(_) }
+    ));
 }

@@ -597,7 +597,7 @@ fn qmc_figure_holds_the_measures_and_the_rates() {
         assert_eq!(series.len(), 4);
         let random = series
             .iter()
-            .find(|s| s.label.contains("N^(−1/2)"))
+            .find(|s| s.label.contains("(random, RMS)"))
             .unwrap();
         for (x, y) in random.x.iter().zip(&random.y) {
             assert!((y - factor * (4.0 / (3.0 * x)).sqrt()).abs() < 1e-15);

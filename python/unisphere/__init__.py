@@ -229,7 +229,8 @@ def optimize(
     cutoff : "none" | "auto" | float
         Sum only the pairs closer than rc (cluster lists, O(N·k), f64 on all cores;
         backend="gpu": gpu-cutoff): "auto" picks the smallest rc whose error bound on the
-        relative tangential gradient is ≤ cutoff_tol (all pairs for long-range potentials);
+        relative tangential gradient is ≤ cutoff_tol (long-range potentials: the far field
+        past the N where it beats all pairs on the CPU, else all pairs);
         a number is rc in units of r0. Energies then include the continuum tail of the pairs
         left out. The way to N ≈ 10⁶.
     cutoff_tol : float, optional

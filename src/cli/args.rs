@@ -179,7 +179,8 @@ pub struct CutoffArgs {
     /// evaluation, f64 SIMD on all cores; optimize/run with --backend gpu: points sorted by
     /// cell on the GPU, f32 pairs finished in f64 on the same cutoff): auto picks the
     /// smallest rc whose error bound on the relative tangential gradient is ≤ --cutoff-tol
-    /// (all pairs for long-range potentials: α ≤ 3 without an exponential); RC is rc in
+    /// (long-range potentials, α ≤ 3 without an exponential: the far field, as --far-field,
+    /// from the N where it beats all pairs on the CPU, else all pairs); RC is rc in
     /// units of r0; none sums all pairs. Energies get the continuum tail of the pairs left
     /// out. The way to N ≈ 10⁶ (`run lp --m 183 --n 183 --cutoff auto`).
     #[arg(

@@ -35,11 +35,12 @@ pub struct OptimizeOptions {
     #[command(flatten)]
     pub cutoff: CutoffArgs,
     /// Sum a long-range potential (coulomb, riesz, v1/v3 with α ≤ 3: no exponential) by the
-    /// fast multipole method (cpu-f64-fmm: octree, Taylor expansions, f64 on all cores) to
-    /// a relative accuracy of --fmm-tol instead of over all pairs. The error it reaches is
-    /// measured at the start against exact sums at 256 sample points and printed. Measured
-    /// so far it is no faster than all pairs up to N ≈ 10^5 (BENCHMARKS.md): use it for its
-    /// O(N) memory and scaling, not yet for speed.
+    /// fast multipole method (cpu-f64-fmm: octree; solid harmonics for coulomb, Cartesian
+    /// Taylor terms for the others; f64 on all cores) to a relative accuracy of --fmm-tol
+    /// instead of over all pairs. The error it reaches is measured at the start against
+    /// exact sums at 256 sample points and printed. Measured: even with all pairs near
+    /// N = 2·10⁴ (coulomb) and 1.5·10⁴ (riesz), about 5× faster at 10⁵ (BENCHMARKS.md);
+    /// --cutoff auto takes it by itself past those N.
     #[arg(long, global = true)]
     pub far_field: bool,
     /// --far-field's relative error in the tangential gradient, 1e-9 to 1e-2 [default:
@@ -347,10 +348,20 @@ fn optimize_and_report(
         None => prepare(plan, start.len(), o)?,
     };
     let mut ev = prepared.resolve(start, o.gtol).explained()?;
-    if let Sum::FarField { tol, start: m } = &ev.sum {
+    if let Sum::FarField {
+        tol,
+        auto,
+        start: m,
+    } = &ev.sum
+    {
         eprintln!(
-            "note: --far-field {}: measured at the start against exact sums at {} points: \
-             relative tangential-gradient error {:.1e}, energy {:.1e} (requested {tol:.0e})",
+            "note: {} {}: measured at the start against exact sums at {} points: relative \
+             tangential-gradient error {:.1e}, energy {:.1e} (requested {tol:.0e})",
+            if *auto {
+                "--cutoff auto chose the far field (a long-range potential at this N)"
+            } else {
+                "--far-field"
+            },
             ev.name(),
             m.k,
             m.rel_tangential,

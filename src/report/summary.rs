@@ -84,6 +84,8 @@ pub struct CutoffSummary {
 pub struct FarFieldSummary {
     /// The requested relative tangential-gradient error.
     pub tol: f64,
+    /// Whether a cutoff's `auto` chose it (a long-range potential past the crossover).
+    pub auto: bool,
     /// Measured at the start against exact sums at `start.k` points.
     pub start: crate::backend::farfield::Sampled,
 }
@@ -148,9 +150,10 @@ impl RunSummary {
                     grad_all_pairs_max: r.out.grad + end.rel_tangential,
                 });
             }
-            Sum::FarField { tol, start } => {
+            Sum::FarField { tol, auto, start } => {
                 s.far_field = Some(FarFieldSummary {
                     tol: *tol,
+                    auto: *auto,
                     start: *start,
                 })
             }
@@ -264,9 +267,13 @@ impl RunSummary {
             rows.push((
                 "far field",
                 format!(
-                    "tol {:.0e}; measured at the start at {} points: rel. tangential gradient \
-                     error {:.1e}, energy {:.1e}",
-                    f.tol, f.start.k, f.start.rel_tangential, f.start.rel_energy
+                    "tol {:.0e}{}; measured at the start at {} points: rel. tangential \
+                     gradient error {:.1e}, energy {:.1e}",
+                    f.tol,
+                    if f.auto { " (auto)" } else { "" },
+                    f.start.k,
+                    f.start.rel_tangential,
+                    f.start.rel_energy
                 ),
             ));
         }
