@@ -6,6 +6,7 @@
 #[cfg(feature = "plot")]
 pub mod figures;
 pub mod fit;
+#[cfg(feature = "plot")]
 pub mod global;
 #[cfg(feature = "plot")]
 pub mod paper;
