@@ -871,18 +871,29 @@ fn class1_outputs_that_are_not_regular_files_are_written_in_place_or_through() {
     assert!(o.status.success(), "{}", stderr(&o));
     let m = std::fs::metadata("/dev/null").unwrap();
     assert!(m.file_type().is_char_device(), "/dev/null was replaced");
-    // /dev/full: a device whose writes fail says so, and stays a device.
-    let o = run(&[
-        "generate",
-        "random",
-        "--count",
-        "300",
-        "-o",
-        "/dev/full",
-        "--output-format",
-        "csv",
-    ]);
+    // /dev/full: a device whose writes fail says so, and stays a device; the points are
+    // rescued in the working folder (a temporary one here, never the checkout).
+    let o = bin()
+        .current_dir(dir.path())
+        .args([
+            "generate",
+            "random",
+            "--count",
+            "300",
+            "-o",
+            "/dev/full",
+            "--output-format",
+            "csv",
+        ])
+        .output()
+        .unwrap();
     assert!(!o.status.success(), "writing to /dev/full cannot succeed");
+    let rescued = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("full.rescued-"))
+        .count();
+    assert_eq!(rescued, 1, "{}", stderr(&o));
     assert!(std::fs::metadata("/dev/full")
         .unwrap()
         .file_type()
