@@ -420,10 +420,10 @@ impl Scaled {
     /// the largest w, (unit/r_min)^α·e^(−β·r_min), is brought to [1, 2) when it lies outside
     /// 2^±40 (f32 holds 2^±126; the sums of N² terms and the 1/r² of the gradient need the
     /// rest), else 0, so that moderate α keeps its bits. Terms 2^126 below the largest
-    /// underflow to 0, which is below f32's resolution of their sum. 0 for integer α ≤ 64,
-    /// whose kernels multiply (they see no shift) and hold f32's range for r ≥ unit/4.
+    /// underflow to 0, which is below f32's resolution of their sum. (A shifted integer α
+    /// runs on the exp2 path: the integer path has no shift.)
     pub fn f32_shift(&self, r_min: f64) -> f64 {
-        if self.int_alpha.is_some() || self.alpha <= 0.0 || !(r_min > 0.0 && r_min.is_finite()) {
+        if self.alpha <= 0.0 || !(r_min > 0.0 && r_min.is_finite()) {
             return 0.0;
         }
         let top =

@@ -1647,6 +1647,7 @@ fn large_alpha_cases() -> Vec<(String, PointSet, unisphere::potential::Kind, f64
     let sp = generate::spiral(300).unwrap();
     let j1 = jittered_lp(6, 5, 0.1, 21);
     let j2 = jittered_lp(5, 4, 0.15, 5);
+    let random = generate::random(300, 17).unwrap();
     vec![
         ("lp(5,5)".into(), lp.clone(), Kind::V3, 1000.0),
         ("lp(5,5)".into(), lp.clone(), Kind::V3, 320.0),
@@ -1657,13 +1658,18 @@ fn large_alpha_cases() -> Vec<(String, PointSet, unisphere::potential::Kind, f64
         ("jittered lp(5,4)".into(), j2.clone(), Kind::V4, 700.0),
         // Riesz s = 250 (V1): r^−250 itself, no r0 to scale by.
         ("lp(5,5)".into(), lp, Kind::V1, 250.0),
+        // Integer α, whose kernels multiply: random points have close pairs, so that
+        // (r0/r)^α passes f32's range far below α = 64.
+        ("random(300)".into(), random.clone(), Kind::V3, 40.0),
+        ("random(300)".into(), random.clone(), Kind::V3, 64.0),
+        ("random(300)".into(), random, Kind::V4, 48.0),
     ]
 }
 
 /// Class 5 on the f32 kernels: the cpu kernel and the GPU's all-pairs and cutoff shaders
-/// (lavapipe) give the f64 energy and gradient at α = 320…1200, where (r0/r)^α leaves f32's
-/// range, to f32's resolution at that α (a pair term carries ~α·1e-7), without the cpu
-/// kernel's f64 fallback.
+/// (lavapipe) give the f64 energy and gradient at α = 320…1200, and at integer α = 40–64 on
+/// random points, where (r0/r)^α leaves f32's range, to f32's resolution at that α (a pair
+/// term carries ~α·1e-7), without the cpu kernel's f64 fallback.
 #[test]
 fn class5_large_alpha_on_the_f32_kernels() {
     use backend::gpu::{cutoff::GpuCutoff, GpuBackend, GpuOptions};

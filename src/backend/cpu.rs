@@ -277,18 +277,22 @@ impl Fast {
 }
 
 /// The scaled form for the f32 kernels at `x`: shifted so that the largest term fits f32
-/// (large α; the closest pair is found on a cell grid, O(N)), unshifted where α's kernels
-/// cannot overflow before points nearly coincide (α ≤ 12, or an integer α ≤ 64).
+/// (α > 12; the closest pair is found on a cell grid, O(N)), unshifted where α's kernels
+/// cannot overflow before points nearly coincide (α ≤ 12). A shifted integer α leaves the
+/// integer path (its powers would overflow before the shift applies) for exp2/log2.
 pub(crate) fn scaled_at(pot: &Potential, x: &[f64]) -> Scaled {
     let sc = pot.scaled();
-    if sc.int_alpha.is_some() || sc.alpha <= 12.0 {
+    if sc.alpha <= 12.0 {
         return sc;
     }
     let shift = sc.f32_shift(super::neighbours::min_distance(x));
     if shift == 0.0 {
         sc
     } else {
-        pot.scaled_with(shift)
+        Scaled {
+            int_alpha: None,
+            ..pot.scaled_with(shift)
+        }
     }
 }
 
