@@ -94,11 +94,22 @@ fn gpu_matches_cpu_f64() {
     }
 }
 
-/// At N = 65 536 f32 summation error shows: one evaluation against cpu-f64 rows on 256
-/// sampled points.
+/// At large N f32 summation error shows: one evaluation against cpu-f64 rows on 256
+/// sampled points. N = 262 144 on a hardware GPU; on a software adapter (lavapipe, CI)
+/// N = 32 768, whose 5·10⁸ pair terms take a minute there (65 536 took five).
 #[test]
 fn gpu_large_n_matches_sampled_reference_rows() {
-    let n = 65_536;
+    let probe = GpuBackend::new(
+        Potential::new(Kind::V3, Some(7.0), None, 1000).unwrap(),
+        &GpuOptions::default(),
+    )
+    .unwrap();
+    let n = if probe.info().device_type == "Cpu" {
+        32_768
+    } else {
+        262_144
+    };
+    drop(probe);
     let set = generate::random(n, 77).unwrap();
     let x = set.to_flat();
     let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();
