@@ -236,6 +236,8 @@ pub enum PlanError {
 /// Invalid cutoff settings.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum CutoffError {
+    #[error("expected auto, none or a number > 0 (rc in units of r0), got `{0}`")]
+    Mode(String),
     #[error(
         "the cutoff must be a finite number > 0 in units of r0, its chord at most 64 (the \
          sphere's diameter is 2: --cutoff none sums every pair), got {0}"
@@ -250,4 +252,51 @@ pub enum CutoffError {
          sum every pair (cutoff none)"
     )]
     Growing(f64),
+}
+
+/// A size such as `8G` that does not parse ([`crate::limits::parse_bytes`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SizeError {
+    #[error("`{0}` is not a size (try 8G, 512M or 1e9)")]
+    NotANumber(String),
+    #[error("`{text}`: unknown unit `{unit}` (use K, M, G or T)")]
+    Unit { text: String, unit: String },
+    #[error("`{0}` is not a size ≥ 0")]
+    Negative(String),
+}
+
+/// A point-file name whose extension names no format ([`crate::points::Format::from_path`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum FormatError {
+    #[error(
+        "`.dat` names no layout; rename the file to .xyz (whitespace columns) or .csv, or give \
+         its format"
+    )]
+    Dat,
+    #[error(
+        "unknown point-file extension; use .csv, .xyz (or .txt), .npy or .json, or give the \
+         format"
+    )]
+    Unknown,
+}
+
+/// Coordinates that are not points on the sphere ([`crate::points::validate_rows`], and
+/// the rows of every point file, where [`crate::points::PointsError`] adds the file and line).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RowError {
+    #[error("no points: the file is empty")]
+    Empty,
+    #[error("point {point}: coordinates must be finite, found {coords:?}")]
+    NotFinite { point: usize, coords: [f64; 3] },
+    #[error("point {0}: zero vector: a point needs a direction")]
+    Zero(usize),
+    #[error("points {a} and {b} are duplicates (closer than {tol:e})", tol = crate::points::DUPLICATE_TOLERANCE)]
+    Duplicate { a: usize, b: usize },
+    #[error(
+        "theta = {theta}, phi = {phi}: theta is the colatitude in radians, in [0, π] (degrees? \
+         use a lon,lat header)"
+    )]
+    ThetaPhi { theta: f64, phi: f64 },
+    #[error("lon = {lon}, lat = {lat}: lat is in degrees, in [−90, 90]")]
+    LonLat { lon: f64, lat: f64 },
 }

@@ -54,7 +54,8 @@ pub fn human_bytes(b: u64) -> String {
 
 /// Parses a size: a number of bytes with an optional unit K, M, G, T (powers of 1024, an
 /// optional `i` and `B`): `8G`, `512MiB`, `1e9`.
-pub fn parse_bytes(s: &str) -> std::result::Result<u64, String> {
+pub fn parse_bytes(s: &str) -> std::result::Result<u64, crate::error::SizeError> {
+    use crate::error::SizeError;
     let t = s.trim();
     let split = t
         .find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
@@ -63,18 +64,23 @@ pub fn parse_bytes(s: &str) -> std::result::Result<u64, String> {
     let value: f64 = num
         .trim()
         .parse()
-        .map_err(|_| format!("`{s}` is not a size (try 8G, 512M or 1e9)"))?;
+        .map_err(|_| SizeError::NotANumber(s.into()))?;
     let scale = match unit.trim().to_ascii_uppercase().trim_end_matches('B') {
         "" => 1u64,
         "K" | "KI" => 1 << 10,
         "M" | "MI" => 1 << 20,
         "G" | "GI" => 1 << 30,
         "T" | "TI" => 1 << 40,
-        _ => return Err(format!("`{s}`: unknown unit `{unit}` (use K, M, G or T)")),
+        _ => {
+            return Err(SizeError::Unit {
+                text: s.into(),
+                unit: unit.into(),
+            })
+        }
     };
     let bytes = value * scale as f64;
     if !(bytes.is_finite() && bytes >= 0.0) {
-        return Err(format!("`{s}` is not a size ≥ 0"));
+        return Err(SizeError::Negative(s.into()));
     }
     Ok(bytes.min(u64::MAX as f64) as u64)
 }

@@ -2,6 +2,7 @@
 //! `x,y,z`, `theta,phi` or `lon,lat` columns, whitespace or molecular `.xyz`, numpy `.npy`
 //! float64 (N,3), JSON); see [`Format`].
 
+use crate::error::{FormatError, RowError};
 use glam::DVec3;
 use std::fmt;
 use std::io::{BufWriter, Read, Write};
@@ -72,7 +73,7 @@ pub enum Format {
 
 impl Format {
     /// The format an extension names (its default variant), or why there is none.
-    pub fn from_path(path: &Path) -> Result<Format, String> {
+    pub fn from_path(path: &Path) -> Result<Format, FormatError> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -82,16 +83,8 @@ impl Format {
             Some("xyz") | Some("txt") => Ok(Format::Xyz),
             Some("npy") => Ok(Format::Npy),
             Some("json") => Ok(Format::Json),
-            Some("dat") => Err(
-                "`.dat` names no layout; rename the file to .xyz (whitespace columns) or .csv, \
-                 or give its format"
-                    .into(),
-            ),
-            _ => Err(
-                "unknown point-file extension; use .csv, .xyz (or .txt), .npy or .json, \
-                 or give the format"
-                    .into(),
-            ),
+            Some("dat") => Err(FormatError::Dat),
+            _ => Err(FormatError::Unknown),
         }
     }
 
@@ -137,7 +130,7 @@ pub fn check_output(path: &Path, format: Option<Format>) -> Result<Format, Point
     }
     let format = match format {
         Some(f) => f,
-        None => Format::from_path(path).map_err(err)?,
+        None => Format::from_path(path).map_err(|e| err(e.to_string()))?,
     };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
@@ -256,7 +249,7 @@ impl PointSet {
                     "reading stdin needs its format (csv, xyz, npy, json, …)".into(),
                 ))
             }
-            (None, false) => Format::from_path(path).map_err(err)?,
+            (None, false) => Format::from_path(path).map_err(|e| err(e.to_string()))?,
         };
         if !stdin && path.is_dir() {
             return Err(err("is a directory, not a point file".into()));
@@ -288,7 +281,7 @@ impl PointSet {
             Format::Npy => parse_npy(bytes)?,
             _ => parse_json(bytes)?,
         };
-        validate(rows)
+        validate(rows).map_err(|(line, e)| (line, e.to_string()))
     }
 
     /// Writes a point file atomically: a temporary file next to the target, then a rename,
@@ -641,11 +634,11 @@ fn parse_csv(bytes: &[u8]) -> RowResult {
             Format::Csv => numbers::<3>(&fields, lineno, 1)?,
             Format::ThetaPhi => {
                 let [t, p] = numbers::<2>(&fields, lineno, 1)?;
-                from_theta_phi(t, p).map_err(|m| (Some(lineno), m))?
+                from_theta_phi(t, p).map_err(|e| (Some(lineno), e.to_string()))?
             }
             _ => {
                 let [lon, lat] = numbers::<2>(&fields, lineno, 1)?;
-                from_lon_lat(lon, lat).map_err(|m| (Some(lineno), m))?
+                from_lon_lat(lon, lat).map_err(|e| (Some(lineno), e.to_string()))?
             }
         };
         rows.push((Some(lineno), v));
@@ -654,23 +647,18 @@ fn parse_csv(bytes: &[u8]) -> RowResult {
 }
 
 /// healpy's ang2vec: θ the colatitude in [0, π], φ the longitude (radians).
-fn from_theta_phi(theta: f64, phi: f64) -> Result<[f64; 3], String> {
+fn from_theta_phi(theta: f64, phi: f64) -> Result<[f64; 3], RowError> {
     if !(0.0..=std::f64::consts::PI).contains(&theta) || !phi.is_finite() {
-        return Err(format!(
-            "theta = {theta}, phi = {phi}: theta is the colatitude in radians, in [0, π] \
-             (degrees? use a lon,lat header)"
-        ));
+        return Err(RowError::ThetaPhi { theta, phi });
     }
     let (st, ct) = theta.sin_cos();
     let (sp, cp) = phi.sin_cos();
     Ok([st * cp, st * sp, ct])
 }
 
-fn from_lon_lat(lon: f64, lat: f64) -> Result<[f64; 3], String> {
+fn from_lon_lat(lon: f64, lat: f64) -> Result<[f64; 3], RowError> {
     if !(-90.0..=90.0).contains(&lat) || !lon.is_finite() {
-        return Err(format!(
-            "lon = {lon}, lat = {lat}: lat is in degrees, in [−90, 90]"
-        ));
+        return Err(RowError::LonLat { lon, lat });
     }
     from_theta_phi((90.0 - lat).to_radians(), lon.to_radians())
 }
@@ -900,27 +888,34 @@ fn parse_json(bytes: &[u8]) -> RowResult {
 /// Checks coordinates that come from memory (numpy arrays, other bindings) exactly as
 /// [`PointSet::read`] checks a file's rows, with the same messages ("point 3: …"): finite,
 /// not zero, renormalized when off the sphere by more than [`NORM_TOLERANCE`], no duplicates.
-pub fn validate_rows(rows: &[[f64; 3]]) -> Result<(PointSet, ReadReport), String> {
-    validate(rows.iter().map(|&r| (None, r)).collect()).map_err(|(_, m)| m)
+pub fn validate_rows(rows: &[[f64; 3]]) -> Result<(PointSet, ReadReport), RowError> {
+    validate(rows.iter().map(|&r| (None, r)).collect()).map_err(|(_, e)| e)
 }
 
+/// The rows' points, or the first bad row: its line (where it came from a file) and what
+/// is wrong.
 fn validate(
     rows: Vec<(Option<usize>, [f64; 3])>,
-) -> Result<(PointSet, ReadReport), (Option<usize>, String)> {
+) -> Result<(PointSet, ReadReport), (Option<usize>, RowError)> {
     if rows.is_empty() {
-        return Err((None, "no points: the file is empty".into()));
+        return Err((None, RowError::Empty));
     }
     let mut report = ReadReport::default();
     let mut points = Vec::with_capacity(rows.len());
     for (i, (line, v)) in rows.iter().enumerate() {
         let p = DVec3::from_array(*v);
-        let at = |m: String| (*line, format!("point {i}: {m}"));
         if !p.is_finite() {
-            return Err(at(format!("coordinates must be finite, found {v:?}")));
+            return Err((
+                *line,
+                RowError::NotFinite {
+                    point: i,
+                    coords: *v,
+                },
+            ));
         }
         let norm = p.length();
         if norm == 0.0 || !norm.is_normal() {
-            return Err(at("zero vector: a point needs a direction".into()));
+            return Err((*line, RowError::Zero(i)));
         }
         let off = (norm - 1.0).abs();
         if off > NORM_TOLERANCE {
@@ -936,10 +931,7 @@ fn validate(
     let set = PointSet { points };
     if let Some((a, b)) = set.find_duplicate() {
         let line = rows[b].0;
-        return Err((
-            line,
-            format!("points {a} and {b} are duplicates (closer than {DUPLICATE_TOLERANCE:e})"),
-        ));
+        return Err((line, RowError::Duplicate { a, b }));
     }
     Ok((set, report))
 }

@@ -337,16 +337,14 @@ pub enum Mode {
 }
 
 impl std::str::FromStr for Mode {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Mode, String> {
+    type Err = CutoffError;
+    fn from_str(s: &str) -> std::result::Result<Mode, CutoffError> {
         match s {
             "none" => Ok(Mode::None),
             "auto" => Ok(Mode::Auto),
             _ => match s.parse::<f64>() {
                 Ok(v) if v.is_finite() && v > 0.0 => Ok(Mode::Rc(v)),
-                _ => Err(format!(
-                    "expected auto, none or a number > 0 (rc in units of r0), got `{s}`"
-                )),
+                _ => Err(CutoffError::Mode(s.into())),
             },
         }
     }

@@ -366,7 +366,7 @@ pub fn explain(e: Error) -> anyhow::Error {
                 format!("--cutoff must be auto, none or a number > 0 (rc in units of r0), got {v}")
             }
             CutoffError::Tol(v) => format!("--cutoff-tol must be a finite number > 0, got {v}"),
-            CutoffError::Skin(_) => c.to_string(),
+            CutoffError::Skin(_) | CutoffError::Mode(_) => c.to_string(),
             CutoffError::Growing(_) => c.to_string().replace("(cutoff none)", "(--cutoff none)"),
         },
         _ => return e.into(),

@@ -8,7 +8,7 @@ use super::Result;
 use crate::measure::{self, distances, histogram, structure, voronoi};
 use crate::potential::{default_r0, Kind};
 use crate::report::plot::{
-    Bars, ColourBar, Corner, Figure, Inset, Layer, Mark, Panel, Scale, Series,
+    Bars, ColourBar, Corner, Figure, Inset, Layer, Mark, Panel, PlotError, Scale, Series,
 };
 use crate::PointSet;
 use glam::DVec3;
@@ -695,7 +695,7 @@ pub fn table(
     (x, y): (&str, &str),
     by: Option<&str>,
     (log_x, log_y): (bool, bool),
-) -> std::result::Result<Figure, String> {
+) -> std::result::Result<Figure, PlotError> {
     let values: Vec<serde_json::Map<String, serde_json::Value>> = rows
         .iter()
         .map(|r| match serde_json::to_value(r) {
@@ -706,10 +706,13 @@ pub fn table(
     let columns = super::table::COLUMNS.join(", ");
     let num = |m: &serde_json::Map<String, serde_json::Value>,
                c: &str|
-     -> std::result::Result<f64, String> {
+     -> std::result::Result<f64, PlotError> {
         match m.get(c) {
             Some(v) => Ok(v.as_f64().unwrap_or(f64::NAN)),
-            None => Err(format!("no column {c:?}; the columns are {columns}")),
+            None => Err(PlotError::NoColumn {
+                column: c.into(),
+                columns: columns.clone(),
+            }),
         }
     };
     let key = |m: &serde_json::Map<String, serde_json::Value>| -> String {
@@ -722,7 +725,10 @@ pub fn table(
     };
     if let Some(b) = by {
         if !super::table::COLUMNS.contains(&b) {
-            return Err(format!("no column {b:?}; the columns are {columns}"));
+            return Err(PlotError::NoColumn {
+                column: b.into(),
+                columns,
+            });
         }
     }
     let mut groups: Vec<(String, Vec<(f64, f64)>)> = Vec::new();

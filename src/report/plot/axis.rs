@@ -82,19 +82,26 @@ pub(super) fn auto_range(
 }
 
 /// Checks and transforms a range the caller fixed; the error text says what to change.
-pub(super) fn fixed_range(scale: Scale, (lo, hi): (f64, f64)) -> Result<(f64, f64), String> {
+pub(super) fn fixed_range(scale: Scale, (lo, hi): (f64, f64)) -> Result<(f64, f64), RangeError> {
     if !(lo.is_finite() && hi.is_finite()) || lo >= hi {
-        return Err(format!(
-            "the range ({lo}, {hi}) must be two finite numbers, low < high"
-        ));
+        return Err(RangeError::NotOrdered(lo, hi));
     }
     match (fwd(scale, lo), fwd(scale, hi)) {
         (Some(a), Some(b)) if a < b => Ok((a, b)),
-        _ if scale == Scale::Log => Err(format!(
-            "the range ({lo}, {hi}) is on a log axis: both ends must be > 0"
-        )),
-        _ => Err(format!("the range ({lo}, {hi}) is too large to draw")),
+        _ if scale == Scale::Log => Err(RangeError::LogNotPositive(lo, hi)),
+        _ => Err(RangeError::TooLarge(lo, hi)),
     }
+}
+
+/// A range fixed for an axis that cannot be drawn.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum RangeError {
+    #[error("the range ({0}, {1}) must be two finite numbers, low < high")]
+    NotOrdered(f64, f64),
+    #[error("the range ({0}, {1}) is on a log axis: both ends must be > 0")]
+    LogNotPositive(f64, f64),
+    #[error("the range ({0}, {1}) is too large to draw")]
+    TooLarge(f64, f64),
 }
 
 /// Major ticks (transformed position, label) and minor tick positions.

@@ -22,6 +22,9 @@ pub enum PlotError {
     /// (e.g. `panel 2 "STD vs N", series "V3"`), `message` what is wrong and how to fix it.
     #[error("{place}: {message}")]
     Input { place: String, message: String },
+    /// A sweep table's column asked for that it does not have.
+    #[error("no column {column:?}; the columns are {columns}")]
+    NoColumn { column: String, columns: String },
     /// The embedded font failed to load (a broken build, not bad input).
     #[error("the embedded font could not be loaded: {0}")]
     Font(String),
