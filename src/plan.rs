@@ -18,6 +18,7 @@ use crate::error::{PlanError, Result};
 use crate::measure::{self, energy::energy_and_min_distance};
 use crate::optimize::Outcome;
 use crate::potential::Potential;
+use crate::stop::StopFlag;
 use crate::PointSet;
 
 /// `Mode::Auto`'s tolerance on the relative tangential-gradient error in `measure` (which
@@ -26,6 +27,11 @@ pub const MEASURE_CUTOFF_TOL: f64 = 1e-7;
 
 /// Sample targets of the far field's error measurement at the start.
 pub const FAR_FIELD_SAMPLES: usize = 256;
+
+/// Above this N a far-field run's summary is verified by the far field itself at a
+/// hundredth of the run's tolerance (at least [`MIN_TOL`]), its error measured at the
+/// result: all pairs would take seconds at 10⁵ and minutes at 10⁶.
+pub const VERIFY_ALL_PAIRS_MAX: usize = 100_000;
 
 /// What evaluates the energies, as asked for.
 #[derive(Clone, Debug)]
@@ -44,6 +50,10 @@ pub struct Plan {
     /// The run needs every pair (the Hessian, a saddle escape): a cutoff or the far
     /// field is refused.
     pub needs_all_pairs: bool,
+    /// Polled by the work at the start (a cutoff's bound, the far field's error
+    /// measurement) and handed to the evaluator: a Ctrl-C flag ends either within a block
+    /// of work.
+    pub stop: StopFlag,
 }
 
 impl Default for Plan {
@@ -55,6 +65,7 @@ impl Default for Plan {
             cutoff_tol: None,
             far_field: None,
             needs_all_pairs: false,
+            stop: StopFlag::never(),
         }
     }
 }
@@ -163,7 +174,7 @@ impl Prepared<'_> {
         } = self;
         let x = start.to_flat();
         let tol = plan.cutoff_tol_or(gtol / 10.0);
-        let sum = match cutoff::resolve(plan.cutoff, &pot, &x, tol)? {
+        let sum = match cutoff::resolve(plan.cutoff, &pot, &x, tol, &plan.stop)? {
             Resolved::Cutoff { rc_r0, start: b } => {
                 if plan.far_field.is_some() {
                     return Err(PlanError::CutoffAndFarField.into());
@@ -204,8 +215,10 @@ impl Prepared<'_> {
                 match far {
                     // The far field's error is measured at the start, not assumed.
                     Some((tol, auto)) => {
-                        let f = FarField::new(pot, tol)?;
-                        let sampled = f.sample_error(&x, &f.evaluate(&x), FAR_FIELD_SAMPLES);
+                        let mut f = FarField::new(pot, tol)?;
+                        f.set_stop(plan.stop.clone());
+                        let at_start = f.evaluate_stoppable(&x)?;
+                        let sampled = f.sample_error(&x, &at_start, FAR_FIELD_SAMPLES);
                         return Ok(Evaluator {
                             inner: Inner::FarField(f),
                             sum: Sum::FarField {
@@ -220,10 +233,13 @@ impl Prepared<'_> {
             }
         };
         match (all_pairs, &sum) {
-            (Some(b), Sum::AllPairs { .. }) => Ok(Evaluator {
-                inner: Inner::AllPairs(b),
-                sum,
-            }),
+            (Some(mut b), Sum::AllPairs { .. }) => {
+                b.set_stop(plan.stop.clone());
+                Ok(Evaluator {
+                    inner: Inner::AllPairs(b),
+                    sum,
+                })
+            }
             // The all-pairs backend (a GPU device perhaps) is let go before another opens.
             (b, _) => {
                 drop(b);
@@ -252,10 +268,12 @@ impl Plan {
             }
             Sum::FarField { tol, .. } => Inner::FarField(FarField::new(pot, tol)?),
         };
-        Ok(Evaluator {
+        let mut ev = Evaluator {
             inner,
             sum: sum.clone(),
-        })
+        };
+        ev.backend().set_stop(self.stop.clone());
+        Ok(ev)
     }
 }
 
@@ -329,6 +347,9 @@ pub struct Verified {
     pub verified: bool,
     /// A cutoff run: the bound at the result, and the continuum tail in the energies.
     pub cutoff_end: Option<(Bound, f64)>,
+    /// A far-field run past [`VERIFY_ALL_PAIRS_MAX`] points: the energies are the far
+    /// field's at this tolerance, with its error measured at the result.
+    pub by_far_field: Option<(f64, Sampled)>,
     /// Seconds the verification took.
     pub seconds: f64,
 }
@@ -356,10 +377,29 @@ fn verify_untimed(
     out: &Outcome,
     quick: bool,
 ) -> Verified {
+    let n = start.len() as f64;
+    // The pair terms of the checks: all pairs, or each point's neighbours within the
+    // bound's check radius (4η·(rc/r0)² for a uniform density). About 10⁸ take a moment.
+    let terms = match sum {
+        Sum::Cutoff { rc_r0, .. } => {
+            n * 4.0 * crate::potential::ETA * (cutoff::CHECK_RATIO * rc_r0).powi(2)
+        }
+        _ => n * n,
+    };
+    if quick && terms > 2e8 {
+        return Verified {
+            energy: out.energy,
+            energy_start: f64::NAN,
+            min_distance: f64::NAN,
+            verified: false,
+            cutoff_end: None,
+            by_far_field: None,
+            seconds: 0.0,
+        };
+    }
     match sum {
         Sum::Cutoff { rc_r0, .. } => {
             let rc = rc_r0 * pot.r0;
-            let nf = start.len() as f64;
             let (te, _) = crate::potential::Cutoff::new(rc).tail_integrals(pot);
             Verified {
                 energy: energy(sum, pot, &out.points),
@@ -370,20 +410,29 @@ fn verify_untimed(
                 verified: true,
                 cutoff_end: Some((
                     cutoff::bound(pot, rc, &out.points.to_flat()),
-                    0.25 * nf * (nf - 1.0) * te,
+                    0.25 * n * (n - 1.0) * te,
                 )),
+                by_far_field: None,
                 seconds: 0.0,
             }
         }
-        // About 10⁸ pair terms take a moment.
-        _ if quick && (start.len() as f64).powi(2) > 2e8 => Verified {
-            energy: out.energy,
-            energy_start: f64::NAN,
-            min_distance: f64::NAN,
-            verified: false,
-            cutoff_end: None,
-            seconds: 0.0,
-        },
+        Sum::FarField { tol, .. } if start.len() > VERIFY_ALL_PAIRS_MAX => {
+            let tight = (tol / 100.0).max(MIN_TOL);
+            let f = FarField::new(*pot, tight).expect("a tolerance within the far field's range");
+            let x = out.points.to_flat();
+            let end = f.evaluate(&x);
+            Verified {
+                energy: end.energy,
+                energy_start: f.evaluate(&start.to_flat()).energy,
+                min_distance: measure::distances::smallest_pairs(&out.points.points, 1)
+                    .first()
+                    .map_or(f64::NAN, |p| p.0),
+                verified: true,
+                cutoff_end: None,
+                by_far_field: Some((tight, f.sample_error(&x, &end, FAR_FIELD_SAMPLES))),
+                seconds: 0.0,
+            }
+        }
         _ => {
             let (energy_start, _) = energy_and_min_distance(pot, &start.points);
             let (energy, min_distance) = energy_and_min_distance(pot, &out.points.points);
@@ -393,6 +442,7 @@ fn verify_untimed(
                 min_distance,
                 verified: true,
                 cutoff_end: None,
+                by_far_field: None,
                 seconds: 0.0,
             }
         }
@@ -400,7 +450,7 @@ fn verify_untimed(
 }
 
 /// The energy of `set` in f64 on `sum`: a cutoff's energy with the continuum tail (O(N·k)),
-/// else the compensated all-pairs sum (the far field's runs are verified on all pairs).
+/// else the compensated all-pairs sum.
 pub fn energy(sum: &Sum, pot: &Potential, set: &PointSet) -> f64 {
     match sum {
         Sum::Cutoff { rc_r0, .. } => {
@@ -435,7 +485,7 @@ pub fn measure_observed(
         Some(pot) => {
             let x = set.to_flat();
             let tol = plan.cutoff_tol_or(MEASURE_CUTOFF_TOL);
-            match cutoff::resolve(plan.cutoff, pot, &x, tol)? {
+            match cutoff::resolve(plan.cutoff, pot, &x, tol, &plan.stop)? {
                 Resolved::Cutoff { rc_r0, start } => {
                     let mut g = vec![0.0; x.len()];
                     Some((

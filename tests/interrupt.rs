@@ -490,6 +490,58 @@ fn class6_reference_cutoff_gpu_and_lanczos_poll_inside_an_evaluation() {
             assert!(b.energy_grad(&x, &mut g).unwrap().is_finite());
         }
     }
+    // The far field (Coulomb, 2·10⁵ points: about 2 CPU s at tol 1e-8) polls between
+    // nodes and leaves in every phase.
+    let far_set = generate::random(200_000, 8).unwrap();
+    let coulomb = Potential::new(Kind::Coulomb, None, None, far_set.len()).unwrap();
+    let mut far = unisphere::backend::farfield::FarField::new(coulomb, 1e-8).unwrap();
+    let (r, took) = stopped_after(&mut far, &far_set.to_flat(), 150);
+    assert!(
+        matches!(r, Err(unisphere::Error::Interrupted)),
+        "cpu-f64-fmm: {r:?} after {took:?}"
+    );
+    assert!(took < Duration::from_millis(900), "cpu-f64-fmm: {took:?}");
+    // The start's checks of a plan poll its flag: a set flag ends them at once.
+    let stop = StopFlag::new();
+    stop.set();
+    for (name, plan) in [
+        (
+            "cutoff bound",
+            unisphere::plan::Plan {
+                cutoff: unisphere::backend::cutoff::Mode::Rc(60.0),
+                stop: stop.clone(),
+                ..Default::default()
+            },
+        ),
+        (
+            "cutoff auto",
+            unisphere::plan::Plan {
+                cutoff: unisphere::backend::cutoff::Mode::Auto,
+                stop: stop.clone(),
+                ..Default::default()
+            },
+        ),
+    ] {
+        let prepared = plan.prepare(pot, n).unwrap();
+        let t = Instant::now();
+        let r = prepared.resolve(&set, 1e-6);
+        assert!(
+            matches!(r, Err(unisphere::Error::Interrupted)),
+            "{name}: {:?}",
+            r.map(|e| e.sum)
+        );
+        assert!(t.elapsed() < Duration::from_millis(900), "{name}");
+    }
+    let far_plan = unisphere::plan::Plan {
+        far_field: Some(1e-8),
+        stop: stop.clone(),
+        ..Default::default()
+    };
+    let r = far_plan
+        .prepare(coulomb, far_set.len())
+        .and_then(|p| p.resolve(&far_set, 1e-6));
+    assert!(matches!(r, Err(unisphere::Error::Interrupted)), "far field");
+
     // The optimizer turns it into an interrupted run at the start.
     let flag = StopFlag::new();
     cut.set_stop(flag.clone());
@@ -566,9 +618,15 @@ fn class6_ctrl_c_inside_reference_cutoff_and_sweep_evaluations() {
     let start = tmp(&dir, "big.npy");
     let big = generate::random(40_000, 5).unwrap();
     big.write(&start).unwrap();
-    // (The cutoff backend polls as well, tested above; through the binary `--cutoff RC`
-    // first evaluates its error bound at the start, which does not poll yet.)
-    for (tag, extra) in [("reference", vec!["--backend", "cpu-f64"])] {
+    // `--cutoff 60` spends its first seconds on the error bound at the start (two
+    // evaluations at rc and 1.5625 rc, ~3·10⁴ neighbours per point): the plan polls there.
+    // The far field (Coulomb) is in its first steps by then: the best points are kept.
+    let coulomb = ["-p", "coulomb", "--far-field"];
+    for (tag, extra) in [
+        ("reference", vec!["--backend", "cpu-f64"]),
+        ("cutoff", vec!["--cutoff", "60"]),
+        ("far-field", coulomb.to_vec()),
+    ] {
         let out = tmp(&dir, &format!("{tag}.npy"));
         let partial = tmp(&dir, &format!("{tag}.partial.npy"));
         let mut args = vec![
@@ -591,7 +649,11 @@ fn class6_ctrl_c_inside_reference_cutoff_and_sweep_evaluations() {
         );
         assert!(!out.exists(), "{tag}");
         let (kept, _) = PointSet::read(&partial).expect("the partial file");
-        assert_eq!(kept, big, "{tag}: the start is kept");
+        if tag == "far-field" {
+            assert_eq!(kept.len(), big.len(), "{tag}");
+        } else {
+            assert_eq!(kept, big, "{tag}: the start is kept");
+        }
         assert!(err.contains("resume with"), "{tag}: {err}");
     }
     // A sweep case on the reference: the table keeps its header and no half row.

@@ -39,7 +39,7 @@ fn resolve(p: &Plan, pot: Potential, set: &PointSet) -> unisphere::Result<plan::
 
 /// The choice the command line made before the plan layer: `cutoff::resolve` at gtol/10.
 fn old_choice(mode: Mode, pot: &Potential, set: &PointSet) -> Resolved {
-    cutoff::resolve(mode, pot, &set.to_flat(), 1e-7).unwrap()
+    cutoff::resolve(mode, pot, &set.to_flat(), 1e-7, &Default::default()).unwrap()
 }
 
 #[test]
@@ -299,6 +299,57 @@ fn verify_equals_independent_f64_sums() {
             }
         }
     }
+}
+
+/// Past `VERIFY_ALL_PAIRS_MAX` points a far-field run is verified by the far field at a
+/// hundredth of its tolerance, and says so: its energy equals the compensated all-pairs
+/// sum to far better than the 12 digits printed, and its measured error is within that
+/// tighter tolerance.
+#[test]
+fn verify_past_the_all_pairs_limit_uses_the_far_field_at_a_tighter_tolerance() {
+    let start = jittered_lp(100, 0, 14);
+    assert!(start.len() > plan::VERIFY_ALL_PAIRS_MAX);
+    let pot = coulomb(start.len());
+    let p = Plan {
+        far_field: Some(1e-7),
+        ..Plan::default()
+    };
+    let mut ev = resolve(&p, pot, &start).unwrap();
+    let opts = Options {
+        max_steps: 1,
+        ..Options::default()
+    };
+    let out = optimize::optimize(&start, ev.backend(), &opts).unwrap();
+    let v = plan::verify(&ev.sum, &pot, &start, &out, false);
+    assert!(v.verified && v.cutoff_end.is_none());
+    let (tol, end) = v.by_far_field.expect("verified by the far field");
+    assert_eq!(tol, 1e-9);
+    assert!(end.rel_tangential <= tol, "{end:?}");
+    let (exact, min_distance) = energy_and_min_distance(&pot, &out.points.points);
+    assert!(
+        ((v.energy - exact) / exact).abs() < 1e-13,
+        "{} vs {exact}",
+        v.energy
+    );
+    assert_eq!(v.min_distance, min_distance);
+    // The summary says so, in the table and in the JSON.
+    let summary = unisphere::report::RunSummary::new(&unisphere::report::Run {
+        what: "lp(100,0) jittered",
+        start: &start,
+        pot: &pot,
+        method: Options::default().method,
+        backend: ev.name(),
+        gtol: 1e-6,
+        restarts: 0,
+        out: &out,
+        sum: &ev.sum,
+        cutoff_stats: None,
+        verified: &v,
+    });
+    assert!(summary.table().contains("energy (f64, far field)"));
+    assert!(summary.table().contains("verified by"));
+    let json: serde_json::Value = serde_json::from_str(&unisphere::report::json(&summary)).unwrap();
+    assert_eq!(json["far_field"]["verified_by"]["tol"], 1e-9);
 }
 
 #[test]

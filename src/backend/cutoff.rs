@@ -15,6 +15,7 @@ use super::simd64::{self, Isa64};
 use super::{Backend, Precision};
 use crate::error::{CutoffError, Result};
 use crate::potential::{Cutoff, Potential};
+use crate::stop::StopFlag;
 use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -110,18 +111,32 @@ impl CutoffBackend {
 /// E_c + tail and its gradient (radial tail included) for cutoff `rc` (a chord), with lists
 /// built for this one evaluation (no skin): what one-off checks at a larger rc use.
 pub fn eval_direct(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> f64 {
-    eval_clusters(pot, rc, x, grad).0
+    eval_clusters(pot, rc, x, grad, &StopFlag::never())
+        .expect("never stopped")
+        .0
 }
 
 /// As [`eval_direct`], also returning each cluster's energy with its points' share of the
 /// tail: they sum to the energy, and the clusters are the same for every rc (their order
-/// depends on the points only), so they can be compared across cutoffs.
-fn eval_clusters(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> (f64, Vec<f64>) {
+/// depends on the points only), so they can be compared across cutoffs. Interrupted once
+/// `stop` is set.
+fn eval_clusters(
+    pot: &Potential,
+    rc: f64,
+    x: &[f64],
+    grad: &mut [f64],
+    stop: &StopFlag,
+) -> Result<(f64, Vec<f64>)> {
     let n = x.len() / 3;
     let cut = Cutoff::new(rc);
     let mut list = ClusterList::new(rc, 0.0);
     list.build(x);
-    let mut parts = simd64::cutoff_cluster_energies(pot, Isa64::detect(), cut, &list, x, grad);
+    if stop.is_set() {
+        return Err(crate::error::Error::Interrupted);
+    }
+    let mut parts =
+        simd64::cutoff_cluster_energies_stoppable(pot, Isa64::detect(), cut, &list, x, grad, stop)
+            .ok_or(crate::error::Error::Interrupted)?;
     let (te, tr) = cut.tail_integrals(pot);
     let nf = n as f64;
     let radial = 0.5 * (nf - 1.0) * tr;
@@ -136,7 +151,7 @@ fn eval_clusters(pot: &Potential, rc: f64, x: &[f64], grad: &mut [f64]) -> (f64,
         *e += share * c.iter().filter(|&&i| i != PADDING).count() as f64;
     }
     let e = parts.iter().copied().sum::<NeumaierSum>().value();
-    (e, parts)
+    Ok((e, parts))
 }
 
 impl Backend for CutoffBackend {
@@ -206,13 +221,14 @@ pub struct Bound {
 /// The bound for cutoff chord `rc` at `x`: two one-off evaluations (rc and the check), each
 /// on lists built for it without a skin.
 pub fn bound(pot: &Potential, rc: f64, x: &[f64]) -> Bound {
-    let r0 = pot.r0;
-    let at = |rc: f64| {
-        let mut g = vec![0.0; x.len()];
-        let (e, parts) = eval_clusters(pot, rc, x, &mut g);
-        Eval { e, g, parts }
-    };
-    bound_between(x, &at(rc), &at(CHECK_RATIO * rc), rc / r0)
+    bound_stoppable(pot, rc, x, &StopFlag::never()).expect("never stopped")
+}
+
+/// [`bound`], interrupted once `stop` is set (at a large rc it takes seconds).
+pub fn bound_stoppable(pot: &Potential, rc: f64, x: &[f64], stop: &StopFlag) -> Result<Bound> {
+    let a = Eval::at(pot, rc, x, stop)?;
+    let b = Eval::at(pot, CHECK_RATIO * rc, x, stop)?;
+    Ok(bound_between(x, &a, &b, rc / pot.r0))
 }
 
 /// One evaluation with its cluster energies.
@@ -220,6 +236,14 @@ struct Eval {
     e: f64,
     g: Vec<f64>,
     parts: Vec<f64>,
+}
+
+impl Eval {
+    fn at(pot: &Potential, rc: f64, x: &[f64], stop: &StopFlag) -> Result<Eval> {
+        let mut g = vec![0.0; x.len()];
+        let (e, parts) = eval_clusters(pot, rc, x, &mut g, stop)?;
+        Ok(Eval { e, g, parts })
+    }
 }
 
 /// f64 rounding of a gradient of k terms per row, relative to the largest |∇E_i|: both the
@@ -283,6 +307,11 @@ pub enum Choice {
 /// of the sphere's diameter meets `tol`. Costs a few one-off cutoff evaluations (memory
 /// O(N·k) for the largest rc tried).
 pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
+    choose_stoppable(pot, x, tol, &StopFlag::never())
+}
+
+/// [`choose`], interrupted once `stop` is set.
+pub fn choose_stoppable(pot: &Potential, x: &[f64], tol: f64, stop: &StopFlag) -> Result<Choice> {
     if !(tol.is_finite() && tol > 0.0) {
         return Err(CutoffError::Tol(tol).into());
     }
@@ -295,15 +324,11 @@ pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
         });
     }
     let r0 = pot.r0;
-    let eval = |rc_r0: f64| {
-        let mut g = vec![0.0; x.len()];
-        let (e, parts) = eval_clusters(pot, rc_r0 * r0, x, &mut g);
-        Eval { e, g, parts }
-    };
+    let eval = |rc_r0: f64| Eval::at(pot, rc_r0 * r0, x, stop);
     // rc_k and rc_{k+2} = 1.5625 rc_k: each evaluation serves as a check two steps back.
     debug_assert!((AUTO_GROWTH * AUTO_GROWTH - CHECK_RATIO).abs() < 1e-12);
     let mut k_rc = [AUTO_START, AUTO_START * AUTO_GROWTH];
-    let mut evals = [eval(k_rc[0]), eval(k_rc[1])];
+    let mut evals = [eval(k_rc[0])?, eval(k_rc[1])?];
     loop {
         let next = k_rc[1] * AUTO_GROWTH;
         if next * r0 >= 2.0 {
@@ -315,7 +340,7 @@ pub fn choose(pot: &Potential, x: &[f64], tol: f64) -> Result<Choice> {
                 ),
             });
         }
-        let e_next = eval(next);
+        let e_next = eval(next)?;
         let b = bound_between(x, &evals[0], &e_next, k_rc[0]);
         if b.rel_tangential <= tol {
             return Ok(Choice::Cutoff { bound: b });
@@ -361,8 +386,14 @@ pub enum Resolved {
 }
 
 /// Resolves `mode` at the start `x` (flat, 3N) for tolerance `tol` on the relative
-/// tangential gradient error.
-pub fn resolve(mode: Mode, pot: &Potential, x: &[f64], tol: f64) -> Result<Resolved> {
+/// tangential gradient error; interrupted once `stop` is set.
+pub fn resolve(
+    mode: Mode,
+    pot: &Potential,
+    x: &[f64],
+    tol: f64,
+    stop: &StopFlag,
+) -> Result<Resolved> {
     let r0 = pot.r0;
     match mode {
         Mode::None => Ok(Resolved::AllPairs { reason: None }),
@@ -374,9 +405,9 @@ pub fn resolve(mode: Mode, pot: &Potential, x: &[f64], tol: f64) -> Result<Resol
         Mode::Rc(_) if pot.alpha < 0.0 => Err(CutoffError::Growing(pot.alpha).into()),
         Mode::Rc(rc) => Ok(Resolved::Cutoff {
             rc_r0: rc,
-            start: bound(pot, rc * r0, x),
+            start: bound_stoppable(pot, rc * r0, x, stop)?,
         }),
-        Mode::Auto => Ok(match choose(pot, x, tol)? {
+        Mode::Auto => Ok(match choose_stoppable(pot, x, tol, stop)? {
             Choice::AllPairs { reason } => Resolved::AllPairs {
                 reason: Some(reason),
             },

@@ -1101,7 +1101,7 @@ pub fn cutoff_cluster_energies(
 
 /// As [`cutoff_cluster_energies`], polling `stop` every [`POLL_CLUSTERS`] clusters (the
 /// clusters of a part still run in order: the bits do not change).
-fn cutoff_cluster_energies_stoppable(
+pub(crate) fn cutoff_cluster_energies_stoppable(
     pot: &Potential,
     isa: Isa64,
     cut: Cutoff,

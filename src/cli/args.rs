@@ -1,7 +1,7 @@
 //! Flags that several subcommands share, declared once, and the translation of library
 //! errors into the flags a user typed.
 
-use super::interrupt::Interrupted;
+use super::interrupt::{self, Interrupted};
 use clap::Args;
 use std::path::Path;
 use std::time::Duration;
@@ -146,6 +146,7 @@ pub fn plan(backend: BackendKind, adapter: Option<&str>, cutoff: &CutoffArgs) ->
         gpu: gpu_options(adapter),
         cutoff: cutoff.cutoff,
         cutoff_tol: cutoff.cutoff_tol,
+        stop: interrupt::flag(),
         ..Plan::default()
     }
 }

@@ -186,6 +186,7 @@ pub fn run(a: MeasureArgs) -> anyhow::Result<()> {
     let plan = Plan {
         cutoff: a.cutoff.cutoff,
         cutoff_tol: a.cutoff.cutoff_tol,
+        stop: interrupt::flag(),
         ..Plan::default()
     };
     let measured = unisphere::plan::measure_observed(&set, &opts, &plan, &mut bar);

@@ -347,7 +347,28 @@ fn optimize_and_report(
         Some(p) => p,
         None => prepare(plan, start.len(), o)?,
     };
-    let mut ev = prepared.resolve(start, o.gtol).explained()?;
+    let mut ev = match prepared.resolve(start, o.gtol) {
+        Err(unisphere::Error::Interrupted) => {
+            // Inside the start's checks (a cutoff's error bound, the far field's error):
+            // the start is what there is to keep.
+            let what = "interrupted while the sum was chosen at the start";
+            match &target.partial {
+                Some(partial) => match start.write_as(partial, Some(target.format)) {
+                    Ok(()) => eprintln!(
+                        "{what}: wrote the {} start points to {}\nresume with: unisphere \
+                         optimize -i {} (and the same -o, -p/-a, sum and method)",
+                        start.len(),
+                        partial.display(),
+                        partial.display()
+                    ),
+                    Err(e) => eprintln!("{what}; the start could not be kept: {e}"),
+                },
+                None => eprintln!("{what}; nothing saved (give -o FILE to keep the points)"),
+            }
+            return Err(Interrupted.into());
+        }
+        r => r.explained()?,
+    };
     if let Sum::FarField {
         tol,
         auto,
@@ -369,9 +390,9 @@ fn optimize_and_report(
         );
     }
     let all_pairs_sum = matches!(ev.sum, Sum::AllPairs { .. });
+    // Ctrl-C ends an evaluation in progress, not only the run at its next step: the
+    // plan handed its flag to the evaluator.
     let b = ev.backend();
-    // Ctrl-C ends an evaluation in progress, not only the run at its next step.
-    b.set_stop(interrupt::flag());
     let n = start.len() as f64;
     if all_pairs_sum && n >= SLOW_ALL_PAIRS_N {
         // All pairs: a size that fits in memory can still take hours per step; say so, and

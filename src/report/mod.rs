@@ -7,7 +7,7 @@ pub mod plot;
 mod summary;
 mod table;
 
-pub use summary::{CutoffSummary, FarFieldSummary, Run, RunSummary};
+pub use summary::{CutoffSummary, FarFieldCheck, FarFieldSummary, Run, RunSummary};
 pub use table::{key_values, Table};
 
 /// Pretty JSON of any report (what the command line prints for machines).

@@ -71,12 +71,13 @@ pub struct CutoffSummary {
     pub list_builds: usize,
     /// The continuum energy of the pairs left out, added to the energies.
     pub energy_tail: f64,
-    /// The bounds at the start and at the result.
+    /// The bounds at the start and at the result (None: not computed, an interrupted run
+    /// whose check would take more than a moment).
     pub start: Bound,
-    pub end: Bound,
+    pub end: Option<Bound>,
     /// The relative gradient reached is that of the cutoff energy: the all-pairs one is
     /// within grad ± end.rel_tangential.
-    pub grad_all_pairs_max: f64,
+    pub grad_all_pairs_max: Option<f64>,
 }
 
 /// A far-field run's tolerance and the error measured at its start.
@@ -88,6 +89,18 @@ pub struct FarFieldSummary {
     pub auto: bool,
     /// Measured at the start against exact sums at `start.k` points.
     pub start: crate::backend::farfield::Sampled,
+    /// Past [`VERIFY_ALL_PAIRS_MAX`](crate::plan::VERIFY_ALL_PAIRS_MAX) points the
+    /// summary's energies are the far field's at a tighter tolerance: which, and its error
+    /// measured at the result; absent where they are all-pairs sums.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verified_by: Option<FarFieldCheck>,
+}
+
+/// The far-field evaluation that verified a result (see [`FarFieldSummary::verified_by`]).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct FarFieldCheck {
+    pub tol: f64,
+    pub end: crate::backend::farfield::Sampled,
 }
 
 /// What a run summary is made of: the run, the evaluator's record, and the f64
@@ -136,7 +149,10 @@ impl RunSummary {
                 ..
             } => {
                 let (neighbours, list_builds) = r.cutoff_stats.unwrap_or((f64::NAN, 0));
-                let (end, energy_tail) = v.cutoff_end.unwrap_or((*start, f64::NAN));
+                let (end, energy_tail) = match v.cutoff_end {
+                    Some((end, tail)) => (Some(end), tail),
+                    None => (None, f64::NAN),
+                };
                 s.cutoff = Some(CutoffSummary {
                     rc_r0: *rc_r0,
                     rc: rc_r0 * r.pot.r0,
@@ -147,7 +163,7 @@ impl RunSummary {
                     energy_tail,
                     start: *start,
                     end,
-                    grad_all_pairs_max: r.out.grad + end.rel_tangential,
+                    grad_all_pairs_max: end.map(|b| r.out.grad + b.rel_tangential),
                 });
             }
             Sum::FarField { tol, auto, start } => {
@@ -155,6 +171,7 @@ impl RunSummary {
                     tol: *tol,
                     auto: *auto,
                     start: *start,
+                    verified_by: v.by_far_field.map(|(tol, end)| FarFieldCheck { tol, end }),
                 })
             }
         }
@@ -218,6 +235,12 @@ impl RunSummary {
                     "energy (backend, not verified)"
                 } else if self.cutoff.is_some() {
                     "energy (f64, cutoff + tail)"
+                } else if self
+                    .far_field
+                    .as_ref()
+                    .is_some_and(|f| f.verified_by.is_some())
+                {
+                    "energy (f64, far field)"
                 } else {
                     "energy (f64)"
                 },
@@ -254,14 +277,23 @@ impl RunSummary {
                     c.list_builds
                 ),
             ));
+            let start = format!(
+                "start: {:.1e}, {:.1e}",
+                c.start.rel_tangential, c.start.rel_energy
+            );
             rows.push((
                 "  error bounds",
-                format!(
-                    "rel. tangential gradient ≤ {:.1e}, rel. energy ≤ {:.1e} (start: {:.1e}, {:.1e})",
-                    c.end.rel_tangential, c.end.rel_energy, c.start.rel_tangential, c.start.rel_energy
-                ),
+                match &c.end {
+                    Some(end) => format!(
+                        "rel. tangential gradient ≤ {:.1e}, rel. energy ≤ {:.1e} ({start})",
+                        end.rel_tangential, end.rel_energy
+                    ),
+                    None => format!("not computed at the result (interrupted; {start})"),
+                },
             ));
-            rows.push(("  energy tail", format!("{:.6e} (added)", c.energy_tail)));
+            if c.end.is_some() {
+                rows.push(("  energy tail", format!("{:.6e} (added)", c.energy_tail)));
+            }
         }
         if let Some(f) = &self.far_field {
             rows.push((
@@ -276,6 +308,17 @@ impl RunSummary {
                     f.start.rel_energy
                 ),
             ));
+            if let Some(c) = &f.verified_by {
+                rows.push((
+                    "  verified by",
+                    format!(
+                        "the far field at tol {:.0e} (all pairs would take minutes); its \
+                         error measured at the result at {} points: rel. tangential \
+                         gradient {:.1e}, energy {:.1e}",
+                        c.tol, c.end.k, c.end.rel_tangential, c.end.rel_energy
+                    ),
+                ));
+            }
         }
         if let Some(r) = &self.all_pairs_reason {
             rows.push(("cutoff", format!("none: all pairs ({r})")));

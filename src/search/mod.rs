@@ -424,6 +424,7 @@ fn walk(
                 Some(tammes::polish(x, t.max_iterations)?)
             };
             let Some(p) = p else {
+                shared.halt(Stop::Interrupted);
                 return Ok(None);
             };
             shared.quenches.fetch_add(1, Ordering::Relaxed);
@@ -431,6 +432,9 @@ fn walk(
         }
         let out = optimize::optimize_observed(x, b, &quench_opts, &mut stop)?;
         if out.reason == StopReason::Interrupted {
+            // Stopped by the observer (its reason is recorded) or inside an evaluation by
+            // the plan's stop flag (Ctrl-C): the first reason recorded wins.
+            shared.halt(Stop::Interrupted);
             return Ok(None);
         }
         shared.quenches.fetch_add(1, Ordering::Relaxed);

@@ -28,6 +28,7 @@ use super::simd64::Isa64;
 use super::{Backend, Precision};
 use crate::error::Result;
 use crate::potential::Potential;
+use crate::stop::StopFlag;
 use crate::sum::NeumaierSum;
 use expansion::{Lane, Tables, LANES};
 use harmonic::Harmonic;
@@ -219,6 +220,7 @@ pub struct FarField {
     c: f64,
     near: NearConsts,
     isa: Isa64,
+    stop: StopFlag,
 }
 
 impl FarField {
@@ -249,6 +251,7 @@ impl FarField {
             c: pot.value(1.0),
             near: NearConsts::new(&pot),
             isa: Isa64::detect(),
+            stop: StopFlag::never(),
         })
     }
 
@@ -277,6 +280,19 @@ impl FarField {
 
     /// [`FarField::evaluate`] with the wall seconds of its phases.
     pub fn evaluate_timed(&self, x: &[f64]) -> (Evaluation, Phases) {
+        self.run(x, &StopFlag::never()).expect("never stopped")
+    }
+
+    /// [`FarField::evaluate`], interrupted once the flag given to [`Backend::set_stop`]
+    /// is set (every phase polls it between nodes or leaves).
+    pub fn evaluate_stoppable(&self, x: &[f64]) -> Result<Evaluation> {
+        self.run(x, &self.stop)
+            .map(|r| r.0)
+            .ok_or(crate::error::Error::Interrupted)
+    }
+
+    /// One evaluation; None once `stop` is set (the phases skip their remaining work).
+    fn run(&self, x: &[f64], stop: &StopFlag) -> Option<(Evaluation, Phases)> {
         let n = x.len() / 3;
         let mut grad = vec![0.0; 3 * n];
         let mut phi = vec![0.0; n];
@@ -287,18 +303,31 @@ impl FarField {
                 grad,
                 phi,
             };
-            return (ev, ph);
+            return Some((ev, ph));
         }
         let t0 = std::time::Instant::now();
         let tree = Tree::build(x, self.params.leaf);
         let lists = tree.lists(self.params.theta);
         let xs = Coords::gather(x, &tree.order);
+        let stopped = || stop.is_set();
+        if stopped() {
+            return None;
+        }
         let t1 = t0.elapsed().as_secs_f64();
-        let mom = self.upward(&tree, &xs);
+        let mom = self.upward(&tree, &xs, stop);
+        if stopped() {
+            return None;
+        }
         let t2 = t0.elapsed().as_secs_f64();
-        let loc = self.downward(&tree, &lists, &mom);
+        let loc = self.downward(&tree, &lists, &mom, stop);
+        if stopped() {
+            return None;
+        }
         let t3 = t0.elapsed().as_secs_f64();
-        let (phi_s, g_s) = self.leaves(&tree, &lists, &xs, &loc);
+        let (phi_s, g_s) = self.leaves(&tree, &lists, &xs, &loc, stop);
+        if stopped() {
+            return None;
+        }
         let t4 = t0.elapsed().as_secs_f64();
         let near: usize = tree
             .leaves
@@ -338,11 +367,11 @@ impl FarField {
                 })
                 .sum::<NeumaierSum>()
                 .value();
-        (Evaluation { energy, grad, phi }, ph)
+        Some((Evaluation { energy, grad, phi }, ph))
     }
 
     /// Multipoles of every node: P2M at leaves, M2M level by level from the bottom.
-    fn upward(&self, tree: &Tree, xs: &Coords) -> Vec<f64> {
+    fn upward(&self, tree: &Tree, xs: &Coords, stop: &StopFlag) -> Vec<f64> {
         let nt = self.scheme.len();
         let mut mom = vec![0.0; tree.nodes.len() * nt];
         for &(a, b) in tree.levels.iter().rev() {
@@ -354,6 +383,9 @@ impl FarField {
                 .for_each_init(
                     || vec![0.0; self.scheme.scratch()],
                     |u, (k, m)| {
+                        if stop.is_set() {
+                            return;
+                        }
                         let nd = &tree.nodes[a + k];
                         if nd.leaf() {
                             for p in nd.start as usize..nd.end as usize {
@@ -390,7 +422,7 @@ impl FarField {
     }
 
     /// Locals of every node: M2L from each node's list, then L2L level by level from the top.
-    fn downward(&self, tree: &Tree, lists: &Lists, mom: &[f64]) -> Vec<f64> {
+    fn downward(&self, tree: &Tree, lists: &Lists, mom: &[f64], stop: &StopFlag) -> Vec<f64> {
         let nt = self.scheme.len();
         let mut loc = vec![0.0; tree.nodes.len() * nt];
         if let Scheme::Harmonic(h) = &self.scheme {
@@ -399,7 +431,7 @@ impl FarField {
                 || vec![[0.0; LANES]; 6 * nf],
                 |scratch, (ti, l)| {
                     let src = lists.m2l.of(ti);
-                    if !src.is_empty() {
+                    if !src.is_empty() && !stop.is_set() {
                         m2l_node_harmonic(
                             self.isa,
                             h,
@@ -426,7 +458,7 @@ impl FarField {
                 },
                 |(mu, d, acc), (ti, l)| {
                     let src = lists.m2l.of(ti);
-                    if src.is_empty() {
+                    if src.is_empty() || stop.is_set() {
                         return;
                     }
                     self.m2l_node(&tree.nodes[ti].center, src, tree, mom, (mu, d, acc), l);
@@ -510,6 +542,7 @@ impl FarField {
         lists: &Lists,
         xs: &Coords,
         loc: &[f64],
+        stop: &StopFlag,
     ) -> (Vec<f64>, Vec<[f64; 3]>) {
         let n = xs.n;
         let nt = self.scheme.len();
@@ -530,6 +563,9 @@ impl FarField {
         parts.into_par_iter().for_each_init(
             || vec![0.0; self.scheme.scratch()],
             |u, (l, ph, gr)| {
+                if stop.is_set() {
+                    return;
+                }
                 let nd = &tree.nodes[l as usize];
                 let (s, e) = (nd.start as usize, nd.end as usize);
                 let mut pn = vec![0.0; e - s];
@@ -827,9 +863,17 @@ impl Backend for FarField {
     }
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
-        let ev = self.evaluate(x);
+        let ev = self.evaluate_stoppable(x)?;
         grad.copy_from_slice(&ev.grad);
         Ok(ev.energy)
+    }
+
+    fn set_stop(&mut self, stop: StopFlag) {
+        self.stop = stop;
+    }
+
+    fn stop_flag(&self) -> StopFlag {
+        self.stop.clone()
     }
 
     fn precision(&self) -> f64 {
