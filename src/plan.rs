@@ -30,8 +30,8 @@ pub const FAR_FIELD_SAMPLES: usize = 256;
 
 /// Above this N a far-field run's summary is verified by the far field itself at a
 /// hundredth of the run's tolerance (at least [`MIN_TOL`]), its error measured at the
-/// result: all pairs would take seconds at 10⁵ and minutes at 10⁶.
-pub const VERIFY_ALL_PAIRS_MAX: usize = 100_000;
+/// result: all pairs take seconds from 5·10⁴ on and minutes at 10⁶.
+pub const VERIFY_ALL_PAIRS_MAX: usize = 50_000;
 
 /// What evaluates the energies, as asked for.
 #[derive(Clone, Debug)]

@@ -57,7 +57,7 @@ fn default_backend_lbfgs_reaches_the_reference_minimum() {
 #[test]
 fn default_backend_gd_reaches_the_reference_minimum() {
     let cases = [
-        (generate::pcs(21).unwrap(), Kind::Coulomb, None),
+        (generate::pcs(13).unwrap(), Kind::Coulomb, None),
         (generate::lp(3, 3).unwrap(), Kind::V3, Some(7.0)),
     ];
     for (set, kind, alpha) in cases {

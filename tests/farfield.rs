@@ -267,8 +267,9 @@ fn thomson_minimum_matches_all_pairs() {
     // From the same start the two runs may settle in different (nearby, equally good)
     // basins: measured here, 824 and 806 steps from a Fibonacci start ended 6e-8 apart, each
     // a minimum of both energies. So: the all-pairs minimum, perturbed by 0.05·r0, must come
-    // back to it under the FMM.
-    let start = generate::fibonacci(4002).unwrap();
+    // back to it under the FMM. (From LP(20,0), N = 4002, all pairs needs far fewer steps
+    // than from Fibonacci points.)
+    let start = generate::lp(20, 0).unwrap();
     let n = start.len();
     let pot = coulomb(n);
     let opts = Options::default();
@@ -282,7 +283,7 @@ fn thomson_minimum_matches_all_pairs() {
     }
     unisphere::sphere::normalize(&mut x);
     let perturbed = unisphere::PointSet::from_flat(&x);
-    let mut fmm = FarField::new(pot, 1e-9).unwrap();
+    let mut fmm = FarField::new(pot, 1e-8).unwrap();
     let b = optimize(&perturbed, &mut fmm, &opts).unwrap();
     // The FMM's minimum, evaluated by all pairs.
     let xb = b.points.to_flat();

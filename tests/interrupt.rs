@@ -65,11 +65,11 @@ fn v3_energy(set: &PointSet) -> f64 {
     e
 }
 
-/// LP(14, 0) (1962 points) moved by seeded Gaussian noise: GD takes thousands of steps
-/// (seconds) back to the LP minimum, a single basin.
+/// LP(10, 0) (1002 points) moved by seeded noise: GD takes thousands of steps (seconds)
+/// back to the LP minimum, a single basin.
 fn perturbed_lp(path: &Path) -> PointSet {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
-    let lp = generate::lp(14, 0).unwrap();
+    let lp = generate::lp(10, 0).unwrap();
     let set = PointSet::from_directions(lp.points.iter().map(|&p| {
         let noise = DVec3::new(
             rng.random_range(-0.01..0.01),
@@ -152,7 +152,7 @@ fn ctrl_c_during_optimize_keeps_the_best_points_and_resume_reaches_the_same_mini
     let err = common::stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
-        err.contains(&format!("wrote 1962 points to {}", out.display())),
+        err.contains(&format!("wrote 1002 points to {}", out.display())),
         "{err}"
     );
     assert!(!partial.exists(), "a finished run removes its partial file");
