@@ -147,6 +147,11 @@ pub enum GenerateError {
     },
     #[error("NESTED ordering needs nside to be a power of 2, got {0}")]
     NestedNside(u32),
+    #[error(
+        "`{0}` names no point set: write lp(m,n), ieap(res), pcs(n), healpix(nside) or \
+         healpix(nside,nested), spiral(N), fibonacci(N) or random(N)"
+    )]
+    Spec(String),
 }
 
 /// GPU failures: no adapter, a device that cannot be opened, lost or too small, timeouts.

@@ -9,8 +9,9 @@ use common::{run, stderr, tmp};
 use std::path::Path;
 use unisphere::experiments::fit::{fit, linear_inverse_sqrt, Model};
 use unisphere::experiments::perturb::{displacements, perturb};
-use unisphere::experiments::sweep::{self, Grid, Size};
+use unisphere::experiments::sweep::{self, Grid};
 use unisphere::experiments::table;
+use unisphere::generate::Spec;
 use unisphere::optimize::Method;
 use unisphere::potential::{default_r0, Kind};
 use unisphere::PointSet;
@@ -138,9 +139,9 @@ fn refs(v: &[String]) -> Vec<&str> {
 fn grid() -> Grid {
     Grid {
         sizes: vec![
-            Size::Lp { m: 2, n: 1 },
-            Size::Ieap { res: 2 },
-            Size::Random { count: 50 },
+            Spec::Lp { m: 2, n: 1 },
+            Spec::Ieap { res: 2 },
+            Spec::Random { count: 50 },
         ],
         potentials: vec![Kind::V3, Kind::Coulomb],
         alphas: vec![1.0, 7.0],

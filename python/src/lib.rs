@@ -514,12 +514,13 @@ fn sweep<'py>(
     keep_points: bool,
     adapter: Option<String>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use unisphere::experiments::sweep::{run_case, Grid, Settings, Size};
+    use unisphere::experiments::sweep::{run_case, Grid, Settings};
+    use unisphere::generate::Spec;
     let max_steps = steps_limit(max_steps)?;
     let sizes = sizes
         .into_iter()
         .map(|(family, m, n)| {
-            Size::from_params(&family.to_ascii_lowercase(), m, n).ok_or_else(|| {
+            Spec::from_params(&family.to_ascii_lowercase(), m, n).ok_or_else(|| {
                 value_error(format!(
                     "sizes: ({family:?}, {m}, {n:?}) is not a size: use (\"lp\", m, n), or \
                      (family, parameter) for ieap (res), pcs (n), healpix (nside), spiral, \

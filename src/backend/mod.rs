@@ -8,6 +8,7 @@
 //! | `gpu` | [`gpu`] (`forces.wgsl`) | f32 | all pairs, finished in f64 |
 //! | `cpu-f64-cutoff` | [`cutoff`] on [`clusters`] | f64, SIMD lanes | pairs within rc + tail |
 //! | `gpu-cutoff` | [`gpu::cutoff`] (`cells.wgsl`) | f32 | pairs within rc + tail, finished on `cpu-f64-cutoff` |
+//! | `cpu-f64-fmm` | [`farfield`] | f64 (near field on SIMD lanes) | fast multipole sum at a tolerance, long range |
 //!
 //! [`neighbours`] holds the cell grid the cutoff paths sort points into; [`engine`] the
 //! gradient-descent engine trait a backend may keep its points on the device with.

@@ -3,10 +3,11 @@ use super::interrupt::{self, Interrupted};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use std::path::PathBuf;
+use unisphere::generate::{self, Spec};
 use unisphere::limits::GENERATE_BYTES_PER_POINT;
 use unisphere::points::{self, Format, Written};
 use unisphere::report::Table;
-use unisphere::{generate, PointSet};
+use unisphere::PointSet;
 
 #[derive(Args, Debug)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -125,110 +126,78 @@ impl Generator {
         }
     }
 
-    /// How many points it will make, from the closed forms, and a refusal when they do not
-    /// fit the memory limit: before anything is allocated.
-    pub fn count(&self, limits: &LimitArgs) -> anyhow::Result<usize> {
-        let n: u64 = match self {
+    /// The point set these flags name (LP's --count resolved to the nearest (m, n)); None
+    /// for `lp` with neither --m nor --count.
+    fn spec(&self) -> Option<Spec> {
+        Some(match self {
             Generator::Lp { m, n, count, .. } => match (count, m) {
                 (Some(k), _) => {
                     let (m, n) = generate::lp_nearest(*k);
-                    generate::lp_count(m, n) as u64
+                    Spec::Lp { m, n }
                 }
-                (None, None) => 0,
-                (None, Some(m)) => {
-                    let (m, n) = (*m as u64, *n as u64);
-                    // Saturating: m up to u32::MAX must not overflow before it is refused.
-                    m.saturating_mul(m)
-                        .saturating_add(m.saturating_mul(n))
-                        .saturating_add(n.saturating_mul(n))
-                        .saturating_mul(10)
-                        .saturating_add(2)
-                }
+                (None, Some(m)) => Spec::Lp { m: *m, n: *n },
+                (None, None) => return None,
             },
-            // n − 1 rings of up to √3·n points: (2√3/π) n² + O(n).
-            Generator::Pcs { n, .. } => (1.103 * (*n as f64).powi(2) + 2.0 * *n as f64) as u64,
-            Generator::Healpix { nside, .. } => 12 * (*nside as u64).pow(2),
-            Generator::Ieap { res, .. } => {
-                let r = *res as u64;
-                40 * r * r.saturating_sub(1) + 12
-            }
-            Generator::Spiral { count, .. }
-            | Generator::Fibonacci { count, .. }
-            | Generator::Random { count, .. } => *count as u64,
-        };
-        limits.check(&self.name(), n, GENERATE_BYTES_PER_POINT)?;
-        Ok(n as usize)
+            Generator::Pcs { n, .. } => Spec::Pcs { n: *n },
+            Generator::Healpix { nside, nested, .. } => Spec::Healpix {
+                nside: *nside,
+                nested: *nested,
+            },
+            Generator::Ieap { res, .. } => Spec::Ieap { res: *res },
+            Generator::Spiral { count, .. } => Spec::Spiral { count: *count },
+            Generator::Fibonacci { count, .. } => Spec::Fibonacci { count: *count },
+            Generator::Random { count, .. } => Spec::Random { count: *count },
+        })
     }
 
-    fn name(&self) -> String {
+    fn seed(&self) -> u64 {
         match self {
-            Generator::Lp { m: Some(m), n, .. } => format!("LP({m},{n})"),
-            Generator::Lp { .. } => "LP".into(),
-            Generator::Pcs { n, .. } => format!("PCS(n={n})"),
-            Generator::Healpix { nside, .. } => format!("HEALPix(nside={nside})"),
-            Generator::Ieap { res, .. } => format!("IEAP(n={res})"),
-            Generator::Spiral { .. } => "spiral".into(),
-            Generator::Fibonacci { .. } => "fibonacci".into(),
-            Generator::Random { .. } => "random".into(),
+            Generator::Random { seed, .. } => *seed,
+            _ => 0,
+        }
+    }
+
+    /// How many points it will make, from the closed forms, and a refusal when they do not
+    /// fit the memory limit: before anything is allocated.
+    pub fn count(&self, limits: &LimitArgs) -> anyhow::Result<usize> {
+        let n = self.spec().map_or(0, Spec::count);
+        limits.check(&self.name(), n as u64, GENERATE_BYTES_PER_POINT)?;
+        Ok(n)
+    }
+
+    /// The set in words, as messages name it.
+    fn name(&self) -> String {
+        match self.spec() {
+            None => "LP".into(),
+            Some(Spec::Lp { m, n }) => format!("LP({m},{n})"),
+            Some(Spec::Pcs { n }) => format!("PCS(n={n})"),
+            Some(Spec::Healpix { nside, nested }) => {
+                let order = if nested { "nested" } else { "ring" };
+                format!("HEALPix(nside={nside}, {order})")
+            }
+            Some(Spec::Ieap { res }) => format!("IEAP(n={res})"),
+            Some(Spec::Spiral { .. }) => "spiral".into(),
+            Some(Spec::Fibonacci { .. }) => "fibonacci".into(),
+            Some(Spec::Random { .. }) => format!("random(seed={})", self.seed()),
         }
     }
 
     /// Builds the point set and describes what was made.
     pub fn build(&self) -> anyhow::Result<(PointSet, String, Output)> {
-        Ok(match self {
-            Generator::Lp { m, n, count, out } => {
-                let (m, n) = match (count, m) {
-                    (Some(k), _) => {
-                        let (m, n) = generate::lp_nearest(*k);
-                        eprintln!(
-                            "lp: N = {} from (m, n) = ({m}, {n}), the closest to {k}",
-                            generate::lp_count(m, n)
-                        );
-                        (m, n)
-                    }
-                    (None, Some(m)) => (*m, *n),
-                    (None, None) => anyhow::bail!("lp needs --m (and --n) or --count"),
-                };
-                (
-                    generate::lp(m, n).explained()?,
-                    format!("LP({m},{n})"),
-                    out.clone(),
-                )
-            }
-            Generator::Pcs { n, out } => (
-                generate::pcs(*n).explained()?,
-                format!("PCS(n={n})"),
-                out.clone(),
-            ),
-            Generator::Healpix { nside, nested, out } => {
-                let order = if *nested { "nested" } else { "ring" };
-                (
-                    generate::healpix(*nside, *nested).explained()?,
-                    format!("HEALPix(nside={nside}, {order})"),
-                    out.clone(),
-                )
-            }
-            Generator::Ieap { res, out } => (
-                generate::ieap(*res).explained()?,
-                format!("IEAP(n={res})"),
-                out.clone(),
-            ),
-            Generator::Spiral { count, out } => (
-                generate::spiral(*count).explained()?,
-                "spiral".into(),
-                out.clone(),
-            ),
-            Generator::Fibonacci { count, out } => (
-                generate::fibonacci(*count).explained()?,
-                "fibonacci".into(),
-                out.clone(),
-            ),
-            Generator::Random { count, seed, out } => (
-                generate::random(*count, *seed).explained()?,
-                format!("random(seed={seed})"),
-                out.clone(),
-            ),
-        })
+        let spec = self
+            .spec()
+            .ok_or_else(|| anyhow::anyhow!("lp needs --m (and --n) or --count"))?;
+        if let (Generator::Lp { count: Some(k), .. }, Spec::Lp { m, n }) = (self, spec) {
+            eprintln!(
+                "lp: N = {} from (m, n) = ({m}, {n}), the closest to {k}",
+                spec.count()
+            );
+        }
+        Ok((
+            spec.build(self.seed()).explained()?,
+            self.name(),
+            self.output().clone(),
+        ))
     }
 }
 

@@ -7,8 +7,9 @@ use clap::{Args, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::sync::Mutex;
 use unisphere::backend::BackendKind;
-use unisphere::experiments::sweep::{self, Grid, Settings, Size};
+use unisphere::experiments::sweep::{self, Grid, Settings};
 use unisphere::experiments::table::{self, Appender};
+use unisphere::generate::Spec;
 use unisphere::optimize::{self, Method, Options};
 use unisphere::potential::Kind;
 
@@ -209,7 +210,7 @@ fn parse_pair(s: &str, what: &str) -> anyhow::Result<(u64, u64)> {
     Ok((p(a)?, p(b)?))
 }
 
-fn sizes(family: Family, g: &GridArgs) -> anyhow::Result<Vec<Size>> {
+fn sizes(family: Family, g: &GridArgs) -> anyhow::Result<Vec<Spec>> {
     let need = |ok: bool, flag: &str| -> anyhow::Result<()> {
         anyhow::ensure!(ok, "sweep {family:?} needs {flag}", family = family);
         Ok(())
@@ -244,7 +245,7 @@ fn sizes(family: Family, g: &GridArgs) -> anyhow::Result<Vec<Size>> {
                     m >= 1 && n <= m && m <= 100_000,
                     "--mn {s}: LP needs 1 ≤ m and 0 ≤ n ≤ m"
                 );
-                out.push(Size::Lp {
+                out.push(Spec::Lp {
                     m: m as u32,
                     n: n as u32,
                 });
@@ -265,17 +266,20 @@ fn sizes(family: Family, g: &GridArgs) -> anyhow::Result<Vec<Size>> {
         }
         Family::Ieap => {
             need(!g.res.is_empty(), "--res")?;
-            g.res.iter().map(|&res| Size::Ieap { res }).collect()
+            g.res.iter().map(|&res| Spec::Ieap { res }).collect()
         }
         Family::Pcs => {
             need(!g.bands.is_empty(), "--n")?;
-            g.bands.iter().map(|&n| Size::Pcs { n }).collect()
+            g.bands.iter().map(|&n| Spec::Pcs { n }).collect()
         }
         Family::Healpix => {
             need(!g.nside.is_empty(), "--nside")?;
             g.nside
                 .iter()
-                .map(|&nside| Size::Healpix { nside })
+                .map(|&nside| Spec::Healpix {
+                    nside,
+                    nested: false,
+                })
                 .collect()
         }
         Family::Spiral | Family::Fibonacci | Family::Random => {
@@ -283,9 +287,9 @@ fn sizes(family: Family, g: &GridArgs) -> anyhow::Result<Vec<Size>> {
             g.count
                 .iter()
                 .map(|&count| match family {
-                    Family::Spiral => Size::Spiral { count },
-                    Family::Fibonacci => Size::Fibonacci { count },
-                    _ => Size::Random { count },
+                    Family::Spiral => Spec::Spiral { count },
+                    Family::Fibonacci => Spec::Fibonacci { count },
+                    _ => Spec::Random { count },
                 })
                 .collect()
         }
@@ -293,13 +297,13 @@ fn sizes(family: Family, g: &GridArgs) -> anyhow::Result<Vec<Size>> {
 }
 
 /// Every LP(m,n), n ≤ m, with N in [lo, hi], by N.
-fn lp_all(lo: usize, hi: usize) -> Vec<Size> {
-    let mut out: Vec<Size> = (1u32..)
+fn lp_all(lo: usize, hi: usize) -> Vec<Spec> {
+    let mut out: Vec<Spec> = (1u32..)
         .take_while(|&m| unisphere::generate::lp_count(m, 0) <= hi)
-        .flat_map(|m| (0..=m).map(move |n| Size::Lp { m, n }))
-        .filter(|s| (lo..=hi).contains(&s.n_points()))
+        .flat_map(|m| (0..=m).map(move |n| Spec::Lp { m, n }))
+        .filter(|s| (lo..=hi).contains(&s.count()))
         .collect();
-    out.sort_by_key(|s| s.n_points());
+    out.sort_by_key(|s| s.count());
     out
 }
 

@@ -1,7 +1,8 @@
 //! The paper's experiments on top of the library: sweeps over sizes, potentials and α
 //! ([`sweep`]), the stability test's noise ([`perturb`]), the paper's fits ([`fit`]), the
 //! sweep tables they read and write ([`table`]), the figures' data and builders
-//! ([`figures`]), and the whole reproduction with its index ([`paper`]).
+//! ([`figures`]), the whole reproduction with its index ([`paper`]) and its section beyond
+//! the paper, the LP minimum against a global search ([`global`]).
 
 #[cfg(feature = "plot")]
 pub mod figures;

@@ -4,10 +4,11 @@
 
 use super::figures::{self, Distances, Hyper, QmcPoint};
 use super::fit::{large_n_comparison, paper_fits, Column, LargeN, PaperFits, Selection};
-use super::sweep::{self, Grid, Row, Settings, Size};
+use super::sweep::{self, Grid, Row, Settings};
 use super::table::{self, Appender};
 use super::{ExperimentError, Result};
 use crate::generate;
+use crate::generate::Spec;
 use crate::measure::{distances, voronoi};
 use crate::optimize::{self, Method, Observer, Options};
 use crate::potential::{Kind, Potential};
@@ -371,8 +372,8 @@ fn optimize_with(
 fn comparison_sets(n: usize) -> Result<Vec<(String, PointSet)>> {
     let lp = sweep::lp_near_equal(1, 10 * n)
         .into_iter()
-        .filter(|s| matches!(s, Size::Lp { m, n } if m == n))
-        .min_by_key(|s| s.n_points().abs_diff(n))
+        .filter(|s| matches!(s, Spec::Lp { m, n } if m == n))
+        .min_by_key(|s| s.count().abs_diff(n))
         .expect("some LP size");
     let pcs = (2u32..)
         .take_while(|&k| generate::pcs_count(k) <= 4 * n)
@@ -386,10 +387,10 @@ fn comparison_sets(n: usize) -> Result<Vec<(String, PointSet)>> {
     Ok(vec![
         (
             match lp {
-                Size::Lp { m, n } => format!("LP({m},{n})"),
+                Spec::Lp { m, n } => format!("LP({m},{n})"),
                 _ => lp.to_string(),
             },
-            lp.generate(0)?,
+            lp.build(0)?,
         ),
         (
             format!("MSP (spiral) N={spiral}"),

@@ -9,134 +9,29 @@
 use super::perturb::perturb;
 use crate::backend::cutoff;
 use crate::error::{Error, Result};
-use crate::generate;
+use crate::generate::{self, Spec};
 use crate::measure::{self, distances};
 use crate::optimize::{self, Method, Observer, Options};
 use crate::plan::{self, Plan};
 use crate::potential::{Kind, Potential};
 use crate::PointSet;
 
-/// One point-set size of one family.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Size {
-    Lp {
-        m: u32,
-        n: u32,
-    },
-    Ieap {
-        res: u32,
-    },
-    Pcs {
-        n: u32,
-    },
-    Healpix {
-        nside: u32,
-    },
-    Spiral {
-        count: usize,
-    },
-    Fibonacci {
-        count: usize,
-    },
-    /// Uniformly random, seeded by the case's seed.
-    Random {
-        count: usize,
-    },
-}
-
-impl Size {
-    pub fn family(self) -> &'static str {
-        match self {
-            Size::Lp { .. } => "lp",
-            Size::Ieap { .. } => "ieap",
-            Size::Pcs { .. } => "pcs",
-            Size::Healpix { .. } => "healpix",
-            Size::Spiral { .. } => "spiral",
-            Size::Fibonacci { .. } => "fibonacci",
-            Size::Random { .. } => "random",
-        }
-    }
-
-    /// The table's `m` and `n`: LP's two indices; the one parameter of the other families
-    /// (IEAP's resolution, PCS's bands, HEALPix's nside, the count) in `m`.
-    pub fn params(self) -> (u64, Option<u64>) {
-        match self {
-            Size::Lp { m, n } => (m.into(), Some(n.into())),
-            Size::Ieap { res } => (res.into(), None),
-            Size::Pcs { n } => (n.into(), None),
-            Size::Healpix { nside } => (nside.into(), None),
-            Size::Spiral { count } | Size::Fibonacci { count } | Size::Random { count } => {
-                (count as u64, None)
-            }
-        }
-    }
-
-    pub fn from_params(family: &str, m: u64, n: Option<u64>) -> Option<Size> {
-        let m32 = u32::try_from(m).ok();
-        let count = usize::try_from(m).ok();
-        Some(match family {
-            "lp" => Size::Lp {
-                m: m32?,
-                n: u32::try_from(n?).ok()?,
-            },
-            "ieap" => Size::Ieap { res: m32? },
-            "pcs" => Size::Pcs { n: m32? },
-            "healpix" => Size::Healpix { nside: m32? },
-            "spiral" => Size::Spiral { count: count? },
-            "fibonacci" => Size::Fibonacci { count: count? },
-            "random" => Size::Random { count: count? },
-            _ => return None,
-        })
-    }
-
-    pub fn n_points(self) -> usize {
-        match self {
-            Size::Lp { m, n } => generate::lp_count(m, n),
-            Size::Ieap { res } => generate::ieap_count(res),
-            Size::Pcs { n } => generate::pcs_count(n),
-            Size::Healpix { nside } => generate::healpix_count(nside),
-            Size::Spiral { count } | Size::Fibonacci { count } | Size::Random { count } => count,
-        }
-    }
-
-    pub fn generate(self, seed: u64) -> Result<PointSet> {
-        Ok(match self {
-            Size::Lp { m, n } => generate::lp(m, n)?,
-            Size::Ieap { res } => generate::ieap(res)?,
-            Size::Pcs { n } => generate::pcs(n)?,
-            Size::Healpix { nside } => generate::healpix(nside, false)?,
-            Size::Spiral { count } => generate::spiral(count)?,
-            Size::Fibonacci { count } => generate::fibonacci(count)?,
-            Size::Random { count } => generate::random(count, seed)?,
-        })
-    }
-}
-
-impl std::fmt::Display for Size {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.params() {
-            (m, Some(n)) => write!(f, "{}({m},{n})", self.family()),
-            (m, None) => write!(f, "{}({m})", self.family()),
-        }
-    }
-}
-
 /// LP sizes with N in [lo, hi] and m = n or as near as possible (n = m − 1): the paper's
 /// choice for the finite-N study, by N.
-pub fn lp_near_equal(lo: usize, hi: usize) -> Vec<Size> {
-    let mut out: Vec<Size> = (1u32..)
+pub fn lp_near_equal(lo: usize, hi: usize) -> Vec<Spec> {
+    let mut out: Vec<Spec> = (1u32..)
         .take_while(|&m| generate::lp_count(m, m - 1) <= hi)
-        .flat_map(|m| [Size::Lp { m, n: m - 1 }, Size::Lp { m, n: m }])
-        .filter(|s| (lo..=hi).contains(&s.n_points()))
+        .flat_map(|m| [Spec::Lp { m, n: m - 1 }, Spec::Lp { m, n: m }])
+        .filter(|s| (lo..=hi).contains(&s.count()))
         .collect();
-    out.sort_by_key(|s| s.n_points());
+    out.sort_by_key(|s| s.count());
     out
 }
 
 /// The grid of a sweep.
 #[derive(Clone, Debug)]
 pub struct Grid {
-    pub sizes: Vec<Size>,
+    pub sizes: Vec<Spec>,
     pub potentials: Vec<Kind>,
     /// α values (Coulomb ignores them: α = 1).
     pub alphas: Vec<f64>,
@@ -153,7 +48,7 @@ pub struct Grid {
 /// One case of a grid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Case {
-    pub size: Size,
+    pub size: Spec,
     pub potential: Kind,
     pub alpha: f64,
     pub method: Method,
@@ -349,8 +244,8 @@ impl Row {
         )
     }
 
-    pub fn size(&self) -> Option<Size> {
-        Size::from_params(&self.family, self.m, self.n)
+    pub fn size(&self) -> Option<Spec> {
+        Spec::from_params(&self.family, self.m, self.n)
     }
 }
 
@@ -427,7 +322,7 @@ pub fn start_points(
     settings: &Settings,
     stop: &dyn Observer,
 ) -> Result<Option<PointSet>> {
-    let set = case.size.generate(case.seed)?;
+    let set = case.size.build(case.seed)?;
     if case.noise == 0.0 {
         return Ok(Some(set));
     }

@@ -6,6 +6,7 @@ pub mod ieap;
 mod lp;
 mod pcs;
 mod random;
+mod spec;
 mod spiral;
 
 pub use healpix::{healpix, healpix_count, nest2ring, ring2vec};
@@ -13,6 +14,7 @@ pub use ieap::{ieap, ieap_count};
 pub use lp::{lp, lp_count, lp_nearest};
 pub use pcs::{pcs, pcs_count};
 pub use random::random;
+pub use spec::Spec;
 pub use spiral::{fibonacci, spiral};
 
 /// The point counts an exact family can make near a target N.
