@@ -160,14 +160,15 @@ impl Generator {
     /// How many points it will make, from the closed forms, and a refusal when they do not
     /// fit the memory limit: before anything is allocated.
     pub fn count(&self, limits: &LimitArgs) -> anyhow::Result<usize> {
-        let n = self.spec().map_or(0, Spec::count);
-        limits.check(&self.name(), n as u64, GENERATE_BYTES_PER_POINT)?;
+        let spec = self.spec();
+        let n = spec.map_or(0, Spec::count);
+        limits.check(&self.name(spec), n as u64, GENERATE_BYTES_PER_POINT)?;
         Ok(n)
     }
 
-    /// The set in words, as messages name it.
-    fn name(&self) -> String {
-        match self.spec() {
+    /// The set `spec` (this generator's) in words, as messages name it.
+    fn name(&self, spec: Option<Spec>) -> String {
+        match spec {
             None => "LP".into(),
             Some(Spec::Lp { m, n }) => format!("LP({m},{n})"),
             Some(Spec::Pcs { n }) => format!("PCS(n={n})"),
@@ -195,7 +196,7 @@ impl Generator {
         }
         Ok((
             spec.build(self.seed()).explained()?,
-            self.name(),
+            self.name(Some(spec)),
             self.output().clone(),
         ))
     }

@@ -351,19 +351,15 @@ fn optimize_and_report(
         Err(unisphere::Error::Interrupted) => {
             // Inside the start's checks (a cutoff's error bound, the far field's error):
             // the start is what there is to keep.
-            let what = "interrupted while the sum was chosen at the start";
-            match &target.partial {
-                Some(partial) => match start.write_as(partial, Some(target.format)) {
-                    Ok(()) => eprintln!(
-                        "{what}: wrote the {} start points to {}\nresume with: unisphere \
-                         optimize -i {} (and the same -o, -p/-a, sum and method)",
-                        start.len(),
-                        partial.display(),
-                        partial.display()
-                    ),
-                    Err(e) => eprintln!("{what}; the start could not be kept: {e}"),
+            let when = "while the sum was chosen at the start";
+            match (&target.path, &target.partial) {
+                (Some(path), Some(partial)) => match start.write_as(partial, Some(target.format)) {
+                    Ok(()) => say_start_kept(when, start.len(), partial, path),
+                    Err(e) => eprintln!("{}", rescue(start, target.format, partial, &e)),
                 },
-                None => eprintln!("{what}; nothing saved (give -o FILE to keep the points)"),
+                _ => {
+                    eprintln!("interrupted {when}; nothing saved (give -o FILE to keep the points)")
+                }
             }
             return Err(Interrupted.into());
         }
@@ -475,14 +471,11 @@ fn optimize_and_report(
         }
         (Some(path), Some(partial), true) => {
             match out.points.write_as(partial, Some(target.format)) {
-                Ok(()) if !out.energy.is_finite() => eprintln!(
-                    "interrupted during the first evaluation: wrote the {} start points to \
-                     {}\nresume with: unisphere optimize -i {} -o {} (and the same \
-                     -p/-a/--method)",
+                Ok(()) if !out.energy.is_finite() => say_start_kept(
+                    "during the first evaluation",
                     out.points.len(),
-                    partial.display(),
-                    partial.display(),
-                    path.display()
+                    partial,
+                    path,
                 ),
                 Ok(()) => {
                     eprintln!(
@@ -595,4 +588,16 @@ fn hint(reason: StopReason, grad: f64, gtol: f64, method: Method) -> Option<Stri
              optimize the written points again to go on"
         )),
     }
+}
+
+/// What an interrupted run that kept only its start says: where its points went and how
+/// to resume.
+fn say_start_kept(when: &str, n: usize, partial: &Path, path: &Path) {
+    eprintln!(
+        "interrupted {when}: wrote the {n} start points to {}\nresume with: unisphere optimize \
+         -i {} -o {} (and the same -p/-a/--method)",
+        partial.display(),
+        partial.display(),
+        path.display()
+    );
 }

@@ -77,9 +77,10 @@ pub fn run(a: PaperArgs) -> anyhow::Result<()> {
         plan: unisphere::plan::Plan {
             backend: a.backend,
             gpu: gpu_options(None),
+            // Every case's evaluator polls it inside an evaluation.
+            stop: interrupt::flag(),
             ..Default::default()
         },
-        stop: interrupt::flag(),
         ..Settings::default()
     };
     let jobs = a

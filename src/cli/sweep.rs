@@ -427,7 +427,6 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
             ..Options::default()
         },
         nu: g.nu,
-        stop: interrupt::flag(),
     };
     let (mut appender, existing) = Appender::open(&output)?;
     // Rows made with other settings: a refusal that names them, or (--rerun-stale) a

@@ -260,9 +260,6 @@ pub struct Settings {
     pub options: Options,
     /// ν of the separation ratio R.
     pub nu: usize,
-    /// Handed to every case's backend, which polls it inside an evaluation (the observer is
-    /// asked only between steps).
-    pub stop: crate::stop::StopFlag,
 }
 
 impl Settings {
@@ -307,7 +304,6 @@ impl Default for Settings {
             plan: Plan::default(),
             options: Options::default(),
             nu: 100,
-            stop: Default::default(),
         }
     }
 }
@@ -355,7 +351,6 @@ fn minimize(
         .plan
         .prepare(pot, set.len())?
         .resolve(set, settings.options.gtol)?;
-    ev.backend().set_stop(settings.stop.clone());
     let opts = Options {
         method: case.method,
         ..settings.options.clone()
