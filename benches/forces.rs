@@ -19,8 +19,8 @@ fn forces(c: &mut Criterion) {
             let x = set.to_flat();
             let pot = Potential::new(kind, Some(alpha), None, n).unwrap();
             group.throughput(Throughput::Elements((n * (n - 1) / 2) as u64));
-            for backend in [BackendKind::Cpu, BackendKind::CpuF64] {
-                if backend == BackendKind::CpuF64 && n > 4096 {
+            for backend in [BackendKind::Cpu, BackendKind::Reference] {
+                if backend == BackendKind::Reference && n > 4096 {
                     continue; // the reference is ~30× slower; larger N adds minutes, not insight
                 }
                 let mut b = make(backend, pot).unwrap();

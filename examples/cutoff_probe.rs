@@ -1,6 +1,6 @@
 //! Measures the cutoff path's actual errors against all-pairs f64 (all rows) for a range of
 //! rc: `cargo run --release --example cutoff_probe -- N`.
-use unisphere::backend::{cpu64::Fast64, cutoff::CutoffBackend, Backend};
+use unisphere::backend::{cpu_f64_simd::CpuF64Simd, cutoff::CutoffBackend, Backend};
 use unisphere::potential::{Kind, Potential};
 use unisphere::sphere::{mean_norm, project_tangent};
 
@@ -12,8 +12,8 @@ fn main() {
     let lp = unisphere::generate::lp(m, m).unwrap();
     let pot7 = Potential::new(Kind::V3, Some(7.0), None, lp.len()).unwrap();
     let t = std::time::Instant::now();
-    let opt =
-        unisphere::optimize::optimize(&lp, &mut Fast64::new(pot7), &Default::default()).unwrap();
+    let opt = unisphere::optimize::optimize(&lp, &mut CpuF64Simd::new(pot7), &Default::default())
+        .unwrap();
     eprintln!(
         "optimized in {:.1} s, {} steps, grad {:.2e}",
         t.elapsed().as_secs_f64(),
@@ -31,7 +31,7 @@ fn main() {
             let x = set.to_flat();
             let pot = Potential::new(kind, Some(alpha), None, n).unwrap();
             let mut g0 = vec![0.0; x.len()];
-            let e0 = Fast64::new(pot).energy_grad(&x, &mut g0).unwrap();
+            let e0 = CpuF64Simd::new(pot).energy_grad(&x, &mut g0).unwrap();
             let mean = mean_norm(&g0);
             let mut t0 = g0.clone();
             project_tangent(&x, &mut t0);

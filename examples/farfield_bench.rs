@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 use unisphere::backend::farfield::{FarField, Params};
-use unisphere::backend::simd64::{self, Isa64};
+use unisphere::backend::kernel::{allpairs_f64, Isa};
 use unisphere::potential::{Kind, Potential};
 use unisphere::sphere::{mean_norm, project_tangent};
 
@@ -103,7 +103,7 @@ fn main() {
         .parse()
         .unwrap();
     let reps: usize = arg(&args, "--reps").unwrap_or("3").parse().unwrap();
-    let isa = Isa64::detect();
+    let isa = Isa::detect();
     println!(
         "threads {}, isa {}, load {}",
         rayon::current_num_threads(),
@@ -119,7 +119,7 @@ fn main() {
         for kind in &kinds {
             let pot = potential(kind, n);
             let mut g = vec![0.0; x.len()];
-            let e = simd64::energy_grad(&pot, isa, &x, &mut g);
+            let e = allpairs_f64::energy_grad(&pot, isa, &x, &mut g);
             let nums = |name: &str, def: &str| -> Vec<f64> {
                 list(name, def).iter().map(|s| s.parse().unwrap()).collect()
             };
@@ -161,7 +161,7 @@ fn main() {
             let pot = potential(kind, n);
             let mut g = vec![0.0; x.len()];
             let exact = (n <= all_max).then(|| {
-                let ((s, c), e) = time(1, || simd64::energy_grad(&pot, isa, &x, &mut g));
+                let ((s, c), e) = time(1, || allpairs_f64::energy_grad(&pot, isa, &x, &mut g));
                 println!("{kind} N {n}: all pairs {s:.4} s ({c:.2} cpu s)");
                 e
             });

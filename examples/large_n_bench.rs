@@ -10,7 +10,7 @@
 use std::time::Instant;
 use unisphere::backend::cutoff::CutoffBackend;
 use unisphere::backend::gpu::{GpuCutoff, GpuOptions};
-use unisphere::backend::{cpu64::Fast64, gpu::GpuBackend, Backend};
+use unisphere::backend::{cpu_f64_simd::CpuF64Simd, gpu::GpuBackend, Backend};
 use unisphere::potential::{Kind, Potential};
 use unisphere::report::plot::{self, Figure, Layer, Mark, Panel, Scale, Series};
 
@@ -82,7 +82,7 @@ fn main() {
         );
         let all = 0.5 * n as f64 * (n - 1) as f64;
         if n <= 110_000 {
-            let mut b = Fast64::new(pot);
+            let mut b = CpuF64Simd::new(pot);
             let t = timed(1, || {
                 b.energy_grad(&x, &mut g).unwrap();
             });

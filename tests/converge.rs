@@ -38,7 +38,7 @@ fn default_backend_lbfgs_reaches_the_reference_minimum() {
                 out.phases
             );
             assert!(out.grad <= 1e-6, "{what}: {}", out.grad);
-            let reference = minimize(&set, BackendKind::CpuF64, pot, &opts);
+            let reference = minimize(&set, BackendKind::Reference, pot, &opts);
             assert_eq!(reference.reason, StopReason::Converged);
             let (e, e_ref) = (f64_energy(&pot, &out), f64_energy(&pot, &reference));
             assert!(
@@ -68,7 +68,7 @@ fn default_backend_gd_reaches_the_reference_minimum() {
             ..Default::default()
         };
         let out = minimize(&set, BackendKind::Auto, pot, &opts);
-        let reference = minimize(&set, BackendKind::CpuF64, pot, &opts);
+        let reference = minimize(&set, BackendKind::Reference, pot, &opts);
         let what = format!("N={} {kind}", set.len());
         assert_eq!(
             out.reason,
@@ -128,7 +128,7 @@ fn degenerate_start_reaches_a_stationary_point_on_every_backend() {
     let pot = Potential::coulomb();
     let mut backends = vec![
         BackendKind::Cpu,
-        BackendKind::CpuF64,
+        BackendKind::Reference,
         BackendKind::CpuF64Simd,
     ];
     if make(BackendKind::Gpu, pot).is_ok() {
@@ -180,11 +180,11 @@ fn degenerate_start_reaches_a_stationary_point_on_every_backend() {
 /// The f64 SIMD backend asked for an ISA runs that ISA, or says it cannot.
 #[test]
 fn f64_simd_backend_runs_the_isa_asked_for() {
-    use unisphere::backend::cpu64::Fast64;
-    use unisphere::backend::simd64::Isa64;
+    use unisphere::backend::cpu_f64_simd::CpuF64Simd;
+    use unisphere::backend::kernel::Isa;
     let pot = Potential::new(Kind::V3, Some(7.0), None, 100).unwrap();
-    for isa in [Isa64::Avx512, Isa64::Avx2, Isa64::Portable] {
-        match Fast64::with_isa(pot, isa) {
+    for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
+        match CpuF64Simd::with_isa(pot, isa) {
             Ok(b) => {
                 assert_eq!(b.isa(), isa);
                 assert!(b.name().contains(isa.name()), "{}", b.name());
@@ -202,10 +202,10 @@ fn f64_simd_backend_runs_the_isa_asked_for() {
 /// equals the directly computed f64 difference where that is resolvable, to third order.
 #[test]
 fn trapezoid_difference_equals_the_energy_difference() {
-    use unisphere::backend::{reference::Reference, GdEngine, HostEngine};
+    use unisphere::backend::{reference::CpuF64Scalar, GdEngine, HostEngine};
     let set = generate::random(300, 5).unwrap();
     let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
-    let mut r = Reference::new(pot);
+    let mut r = CpuF64Scalar::new(pot);
     let mut engine = HostEngine::new(&mut r, set.to_flat()).unwrap();
     let now = engine.current();
     let mut errors = Vec::new();

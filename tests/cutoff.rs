@@ -10,8 +10,8 @@ use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use unisphere::backend::clusters::{ClusterList, CLUSTER, PADDING};
 use unisphere::backend::cutoff::{self, Choice, CutoffBackend};
-use unisphere::backend::simd64::{self, Isa64};
-use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::backend::kernel::{clusters_f64, Isa};
+use unisphere::backend::{cpu_f64_simd::CpuF64Simd, Backend};
 use unisphere::generate;
 use unisphere::measure::energy::energy_and_min_distance;
 use unisphere::optimize::{optimize, Options, StopReason};
@@ -216,7 +216,7 @@ fn cluster_kernel_equals_brute_force_on_every_isa() {
             l.build(&x);
             let mut l0 = ClusterList::new(rc, 0.0);
             l0.build(&x);
-            for isa in [Isa64::Avx512, Isa64::Avx2, Isa64::Portable] {
+            for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
                 if !isa.available() {
                     eprintln!("{}: not on this CPU, skipped", isa.name());
                     continue;
@@ -224,7 +224,8 @@ fn cluster_kernel_equals_brute_force_on_every_isa() {
                 for (list, skin) in [(&l, "skin 0.3 r0"), (&l0, "no skin")] {
                     let mut g = vec![0.0; x.len()];
                     let cut = Cutoff::new(rc);
-                    let parts = simd64::cutoff_cluster_energies(&pot, isa, cut, list, &x, &mut g);
+                    let parts =
+                        clusters_f64::cutoff_cluster_energies(&pot, isa, cut, list, &x, &mut g);
                     let e = parts.iter().copied().sum::<NeumaierSum>().value();
                     let what = format!("{kind:?} α {alpha}, N {n}, {}, {skin}", isa.name());
                     assert!(
@@ -362,7 +363,7 @@ fn cutoff_errors_are_within_their_bounds_at_n_1e4() {
             for alpha in [6.0, 7.0, 12.0] {
                 let pot = Potential::new(kind, Some(alpha), None, n).unwrap();
                 let mut g0 = vec![0.0; x.len()];
-                let e0 = Fast64::new(pot).energy_grad(&x, &mut g0).unwrap();
+                let e0 = CpuF64Simd::new(pot).energy_grad(&x, &mut g0).unwrap();
                 let mean = mean_norm(&g0);
                 project_tangent(&x, &mut g0);
                 let auto = match cutoff::choose(&pot, &x, 1e-6).unwrap() {
@@ -410,7 +411,7 @@ fn cutoff_auto_minimum_equals_the_all_pairs_minimum_at_n_4002() {
     };
     let mut cut = CutoffBackend::with_rc_units(pot, rc_r0, set.len()).unwrap();
     let a = optimize(&set, &mut cut, &opts).unwrap();
-    let b = optimize(&set, &mut Fast64::new(pot), &opts).unwrap();
+    let b = optimize(&set, &mut CpuF64Simd::new(pot), &opts).unwrap();
     assert_eq!(a.reason, StopReason::Converged);
     assert_eq!(b.reason, StopReason::Converged);
     let (ea, eb) = (
@@ -577,7 +578,7 @@ fn preconditioned_lbfgs_reaches_the_same_minimum() {
         unisphere::experiments::perturb::perturb(&generate::lp(20, 0).unwrap(), 0.05, 3).unwrap();
     let pot = Potential::new(Kind::V3, Some(7.0), None, start.len()).unwrap();
     let out = |p: Precondition| {
-        let mut b = Fast64::new(pot);
+        let mut b = CpuF64Simd::new(pot);
         let o = Options {
             precondition: p,
             ..Options::default()
@@ -629,8 +630,8 @@ fn cluster_kernel_on_tiny_sets_and_huge_cutoffs() {
             let mut l = ClusterList::new(rc, 0.0);
             l.build(&x);
             let mut g = vec![0.0; x.len()];
-            let (cut, isa) = (Cutoff::new(rc), Isa64::detect());
-            let e = simd64::cutoff_energy_grad(&pot, isa, cut, &l, &x, &mut g);
+            let (cut, isa) = (Cutoff::new(rc), Isa::detect());
+            let e = clusters_f64::cutoff_energy_grad(&pot, isa, cut, &l, &x, &mut g);
             let what = format!("N {n}, rc {rc}");
             assert!(
                 (e - e_bf).abs() <= 1e-13 * e_bf.abs(),

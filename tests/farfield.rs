@@ -7,8 +7,8 @@
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use unisphere::backend::farfield::{FarField, Params};
-use unisphere::backend::simd64::{self, Isa64};
-use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::backend::kernel::{allpairs_f64, Isa};
+use unisphere::backend::{cpu_f64_simd::CpuF64Simd, Backend};
 use unisphere::generate;
 use unisphere::optimize::{optimize, Options};
 use unisphere::potential::{Kind, Potential};
@@ -92,7 +92,7 @@ fn matches_all_pairs_at_ten_thousand() {
         let n = x.len() / 3;
         for pot in kinds(n) {
             let mut g = vec![0.0; x.len()];
-            let e = simd64::energy_grad(&pot, Isa64::detect(), &x, &mut g);
+            let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
             let f = FarField::new(pot, tol).unwrap();
             let ev = f.evaluate(&x);
             let mean = mean_norm(&g);
@@ -170,7 +170,7 @@ fn error_falls_as_the_tolerance_tightens() {
     let n = x.len() / 3;
     for pot in [coulomb(n), riesz(1.5, n)] {
         let mut g = vec![0.0; x.len()];
-        let e = simd64::energy_grad(&pot, Isa64::detect(), &x, &mut g);
+        let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
         let mean = mean_norm(&g);
         let mut last = f64::INFINITY;
         for tol in [1e-2, 1e-4, 1e-6, 1e-8] {
@@ -225,8 +225,8 @@ fn small_sets_and_every_kernel() {
             Potential::new(Kind::V3, Some(3.0), None, n).unwrap(),
         ] {
             let mut g = vec![0.0; x.len()];
-            let e = simd64::energy_grad(&pot, Isa64::detect(), &x, &mut g);
-            for isa in [Isa64::Avx512, Isa64::Avx2, Isa64::Portable] {
+            let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
+            for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
                 if !isa.available() {
                     continue;
                 }
@@ -273,7 +273,7 @@ fn thomson_minimum_matches_all_pairs() {
     let n = start.len();
     let pot = coulomb(n);
     let opts = Options::default();
-    let mut all = Fast64::new(pot);
+    let mut all = CpuF64Simd::new(pot);
     let a = optimize(&start, &mut all, &opts).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let r0 = unisphere::potential::default_r0(n);

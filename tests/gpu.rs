@@ -60,7 +60,7 @@ fn wgsl_potential_equals_rust_potential() {
 fn compare(set: &unisphere::PointSet, gpu: &mut dyn Backend, pot: Potential) -> (f64, f64) {
     let x = set.to_flat();
     let (mut g_ref, mut g) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-    let e_ref = reference::Reference::new(pot)
+    let e_ref = reference::CpuF64Scalar::new(pot)
         .energy_grad(&x, &mut g_ref)
         .unwrap();
     let e = gpu.energy_grad(&x, &mut g).unwrap();
@@ -140,7 +140,7 @@ fn gpu_optimization_reaches_the_reference_minimum() {
                 max_steps: 20_000,
                 ..Default::default()
             };
-            let mut r = make(BackendKind::CpuF64, pot).unwrap();
+            let mut r = make(BackendKind::Reference, pot).unwrap();
             let ref_out = optimize(&set, r.as_mut(), &opts).unwrap();
             let (e_ref, _) = energy_and_min_distance(&pot, &ref_out.points.points);
             let peak_ref = first_peak_std_over_mean(&ref_out.points);
@@ -316,7 +316,11 @@ fn bench_json_has_the_documented_keys() {
         .iter()
         .map(|r| r["backend"].as_str().unwrap())
         .collect();
-    assert_eq!(backends, ["cpu-f64", "cpu-f64", "cpu", "cpu", "gpu", "gpu"]);
+    // `cpu-f64` is the reference's old name: accepted, and reported by its name.
+    assert_eq!(
+        backends,
+        ["reference", "reference", "cpu", "cpu", "gpu", "gpu"]
+    );
     let precisions: Vec<&str> = rows
         .iter()
         .map(|r| r["precision"].as_str().unwrap())
@@ -384,7 +388,7 @@ fn device_gd_trial_equals_host_trial() {
         let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
         let mut g = GpuBackend::new(pot, &GpuOptions::default()).unwrap();
         let mut dev = g.device_gd(&x).unwrap();
-        let mut r = reference::Reference::new(pot);
+        let mut r = reference::CpuF64Scalar::new(pot);
         let mut host = HostEngine::new(&mut r, x.clone()).unwrap();
         let (d0, h0) = (dev.current(), host.current());
         // f32 pair terms: the probe test's per-term bound, (2 + α + βr)·3e-7, doubled for

@@ -2,7 +2,7 @@
 //! dense spectra, minima and a saddle.
 
 use glam::DVec3;
-use unisphere::backend::reference::Reference;
+use unisphere::backend::reference::CpuF64Scalar;
 use unisphere::backend::Backend;
 use unisphere::generate;
 use unisphere::measure::energy::energy_and_min_distance;
@@ -25,7 +25,7 @@ fn tangent_basis(x: DVec3) -> [DVec3; 2] {
 fn riemannian_grad(pot: Potential, pts: &[DVec3]) -> Vec<DVec3> {
     let x: Vec<f64> = pts.iter().flat_map(|p| p.to_array()).collect();
     let mut g = vec![0.0; x.len()];
-    Reference::new(pot).energy_grad(&x, &mut g).unwrap();
+    CpuF64Scalar::new(pot).energy_grad(&x, &mut g).unwrap();
     pts.iter()
         .zip(g.chunks_exact(3))
         .map(|(&p, c)| {
@@ -196,7 +196,7 @@ fn v3(n: usize) -> Potential {
 
 fn optimized(pts: &[DVec3], pot: Potential) -> Vec<DVec3> {
     let set = unisphere::PointSet::new(pts.to_vec());
-    let out = optimize(&set, &mut Reference::new(pot), &Options::default()).unwrap();
+    let out = optimize(&set, &mut CpuF64Scalar::new(pot), &Options::default()).unwrap();
     out.points.points
 }
 
@@ -449,7 +449,7 @@ fn measure_lanczos_at_lp_minima() {
         let start = generate::lp(m, n).unwrap();
         let pot = v3(start.len());
         let t = Instant::now();
-        let out = optimize(&start, &mut Reference::new(pot), &Options::default()).unwrap();
+        let out = optimize(&start, &mut CpuF64Scalar::new(pot), &Options::default()).unwrap();
         eprintln!(
             "LP({m},{n}) N={}: optimized in {:.1} s ({} evaluations, {:?}, grad {:.1e})",
             start.len(),

@@ -472,7 +472,7 @@ fn class6_reference_cutoff_gpu_and_lanczos_poll_inside_an_evaluation() {
     let set = generate::random(n, 4).unwrap();
     let x = set.to_flat();
     let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();
-    let mut reference = backend::make(BackendKind::CpuF64, pot).unwrap();
+    let mut reference = backend::make(BackendKind::Reference, pot).unwrap();
     let mut cut = CutoffBackend::with_rc_units(pot, 50.0, n).unwrap();
     for (name, b) in [
         ("cpu-f64", reference.as_mut()),
@@ -565,7 +565,7 @@ fn class6_reference_cutoff_gpu_and_lanczos_poll_inside_an_evaluation() {
     let mut grad = vec![0.0; xs.len()];
     let e = g.energy_grad(&xs, &mut grad).unwrap();
     let mut g_ref = vec![0.0; xs.len()];
-    let e_ref = backend::cpu64::Fast64::new(pot)
+    let e_ref = backend::cpu_f64_simd::CpuF64Simd::new(pot)
         .energy_grad(&xs, &mut g_ref)
         .unwrap();
     assert!(

@@ -1,4 +1,4 @@
-//! The f64 SIMD kernel (`backend::simd64`) against the f64 reference, on every ISA this CPU
+//! The f64 SIMD kernel (`backend::kernel::allpairs_f64`) against the f64 reference, on every ISA this CPU
 //! has; ISAs it lacks are reported as skipped.
 
 use crate::common;
@@ -6,15 +6,15 @@ use crate::common;
 use common::rel_err;
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
-use unisphere::backend::reference::Reference;
-use unisphere::backend::simd64::{energy_grad, Isa64};
+use unisphere::backend::kernel::{allpairs_f64::energy_grad, Isa};
+use unisphere::backend::reference::CpuF64Scalar;
 use unisphere::backend::Backend;
 use unisphere::generate;
 use unisphere::optimize::{optimize, Options};
 use unisphere::potential::{Kind, Potential};
 use unisphere::PointSet;
 
-const ISAS: [Isa64; 3] = [Isa64::Avx512, Isa64::Avx2, Isa64::Portable];
+const ISAS: [Isa; 3] = [Isa::Avx512, Isa::Avx2, Isa::Portable];
 const KINDS: [Kind; 6] = [
     Kind::V1,
     Kind::V2,
@@ -27,7 +27,7 @@ const ALPHAS: [f64; 4] = [1.0, 2.5, 7.0, 12.0];
 const TOL: f64 = 1e-13;
 
 /// The ISAs to test, with a line for each one this CPU lacks (never a silent downgrade).
-fn isas() -> Vec<Isa64> {
+fn isas() -> Vec<Isa> {
     ISAS.into_iter()
         .filter(|isa| {
             let ok = isa.available();
@@ -55,12 +55,12 @@ fn potentials(n: usize) -> Vec<Potential> {
 
 fn reference(pot: Potential, x: &[f64]) -> (f64, Vec<f64>) {
     let mut g = vec![0.0; x.len()];
-    let e = Reference::new(pot).energy_grad(x, &mut g).unwrap();
+    let e = CpuF64Scalar::new(pot).energy_grad(x, &mut g).unwrap();
     (e, g)
 }
 
 /// (energy, gradient) relative errors of the kernel on `isa` against the reference.
-fn errors(pot: &Potential, isa: Isa64, x: &[f64], (e_ref, g_ref): &(f64, Vec<f64>)) -> (f64, f64) {
+fn errors(pot: &Potential, isa: Isa, x: &[f64], (e_ref, g_ref): &(f64, Vec<f64>)) -> (f64, f64) {
     let mut g = vec![f64::NAN; x.len()];
     let e = energy_grad(pot, isa, x, &mut g);
     (((e - e_ref) / e_ref).abs(), rel_err(&g, g_ref))
@@ -131,7 +131,7 @@ fn near_minimum_set() {
         Potential::new(Kind::V4, Some(2.5), None, n).unwrap(),
         Potential::coulomb(),
     ] {
-        let relaxed = optimize(&base, &mut Reference::new(pot), &opts).unwrap();
+        let relaxed = optimize(&base, &mut CpuF64Scalar::new(pot), &opts).unwrap();
         eprintln!(
             "{pot}: relaxed in {} steps ({})",
             relaxed.steps, relaxed.reason
@@ -218,15 +218,15 @@ fn unavailable_isa_panics() {
         let r = std::panic::catch_unwind(move || energy_grad(&pot, isa, &x, &mut g));
         assert!(r.is_err(), "{} ran although unavailable", isa.name());
     }
-    assert!(Isa64::Portable.available());
-    assert!(Isa64::detect().available());
+    assert!(Isa::Portable.available());
+    assert!(Isa::detect().available());
 }
 
 /// The CPU kernels sum in a fixed order: the same input gives the same bits whatever the
 /// thread count (a sweep row, run in parallel with others, equals the single run).
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
-    use unisphere::backend::{cpu::Fast, cpu64::Fast64, Backend};
+    use unisphere::backend::{cpu_f32::CpuF32, cpu_f64_simd::CpuF64Simd, Backend};
     let x = unisphere::generate::random(3000, 17).unwrap().to_flat();
     let pot = Potential::new(Kind::V4, Some(7.0), None, 3000).unwrap();
     let eval = |threads: usize, f64_kernel: bool| {
@@ -236,9 +236,9 @@ fn results_do_not_depend_on_the_thread_count() {
             .unwrap();
         pool.install(|| {
             let mut b: Box<dyn Backend> = if f64_kernel {
-                Box::new(Fast64::new(pot))
+                Box::new(CpuF64Simd::new(pot))
             } else {
-                Box::new(Fast::new(pot))
+                Box::new(CpuF32::new(pot))
             };
             let mut g = vec![0.0; x.len()];
             let e = b.energy_grad(&x, &mut g).unwrap();

@@ -102,7 +102,7 @@ fn cpu_and_cpu_f64_reach_the_same_minimum() {
         (generate::random(150, 4).unwrap(), Kind::Coulomb, 1.0),
     ] {
         let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
-        let (e64, o64) = minimize(&set, pot, BackendKind::CpuF64, Method::Lbfgs);
+        let (e64, o64) = minimize(&set, pot, BackendKind::Reference, Method::Lbfgs);
         let (e32, _) = minimize(&set, pot, BackendKind::Cpu, Method::Lbfgs);
         assert_eq!(o64.reason, StopReason::Converged);
         assert!(
@@ -120,11 +120,11 @@ fn lbfgs_and_gd_agree_and_gd_never_accepts_an_increase() {
         (generate::lp(3, 1).unwrap(), Kind::V3, 7.0),
     ] {
         let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
-        let (e_l, ol) = minimize(&set, pot, BackendKind::CpuF64, Method::Lbfgs);
-        for backend in [BackendKind::CpuF64, BackendKind::Cpu] {
+        let (e_l, ol) = minimize(&set, pot, BackendKind::Reference, Method::Lbfgs);
+        for backend in [BackendKind::Reference, BackendKind::Cpu] {
             let (e_g, og) = minimize(&set, pot, backend, Method::Gd);
             // GD on f32 energies stops once decreases fall below their rounding level.
-            let tol = if backend == BackendKind::CpuF64 {
+            let tol = if backend == BackendKind::Reference {
                 1e-10
             } else {
                 1e-7
@@ -161,7 +161,7 @@ fn lbfgs_and_gd_agree_and_gd_never_accepts_an_increase() {
 fn stop_reasons_and_trace() {
     let set = generate::lp(3, 0).unwrap();
     let pot = Potential::new(Kind::V3, Some(7.0), None, set.len()).unwrap();
-    let mut b = make(BackendKind::CpuF64, pot).unwrap();
+    let mut b = make(BackendKind::Reference, pot).unwrap();
     let out = optimize(
         &set,
         b.as_mut(),
@@ -311,7 +311,7 @@ fn stop_request_ends_the_run_with_the_best_points_so_far() {
     let start = generate::random(300, 5).unwrap();
     let pot = Potential::new(Kind::V3, Some(7.0), None, 300).unwrap();
     for method in [Method::Gd, Method::Lbfgs] {
-        let mut backend = make(BackendKind::CpuF64, pot).unwrap();
+        let mut backend = make(BackendKind::Reference, pot).unwrap();
         let opts = Options {
             method,
             ..Options::default()

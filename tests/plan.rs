@@ -327,7 +327,7 @@ fn verify_past_the_all_pairs_limit_uses_the_far_field_at_a_tighter_tolerance() {
     assert!(end.rel_tangential <= tol, "{end:?}");
     // All pairs on cpu-f64-simd (the compensated scalar sum takes much longer).
     let x = out.points.to_flat();
-    let exact = unisphere::backend::cpu64::Fast64::new(pot)
+    let exact = unisphere::backend::cpu_f64_simd::CpuF64Simd::new(pot)
         .energy_grad(&x, &mut vec![0.0; x.len()])
         .unwrap();
     assert!(

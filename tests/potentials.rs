@@ -3,8 +3,9 @@
 use crate::common;
 
 use common::rel_err;
-use unisphere::backend::cpu::{Fast, Isa};
-use unisphere::backend::reference::Reference;
+use unisphere::backend::cpu_f32::CpuF32;
+use unisphere::backend::kernel::Isa;
+use unisphere::backend::reference::CpuF64Scalar;
 use unisphere::backend::Backend;
 use unisphere::error::PotentialError;
 use unisphere::generate;
@@ -93,7 +94,7 @@ fn reference_gradient_matches_finite_differences() {
     for kind in KINDS {
         for alpha in [1.0, 2.5, 7.0] {
             let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
-            let mut b = Reference::new(pot);
+            let mut b = CpuF64Scalar::new(pot);
             let mut g = vec![0.0; x.len()];
             b.energy_grad(&x, &mut g).unwrap();
             let mut scratch = vec![0.0; x.len()];
@@ -128,7 +129,7 @@ fn reference_energy_is_the_pair_sum() {
         }
     }
     let mut g = vec![0.0; 900];
-    let e = Reference::new(pot)
+    let e = CpuF64Scalar::new(pot)
         .energy_grad(&set.to_flat(), &mut g)
         .unwrap();
     assert!(((e - direct) / direct).abs() < 1e-12);
@@ -142,10 +143,10 @@ fn energy_is_rotation_invariant() {
     for kind in KINDS {
         let pot = Potential::new(kind, Some(7.0), None, set.len()).unwrap();
         let mut g = vec![0.0; 600];
-        let e1 = Reference::new(pot)
+        let e1 = CpuF64Scalar::new(pot)
             .energy_grad(&set.to_flat(), &mut g)
             .unwrap();
-        let e2 = Reference::new(pot)
+        let e2 = CpuF64Scalar::new(pot)
             .energy_grad(&rot.to_flat(), &mut g)
             .unwrap();
         assert!(((e1 - e2) / e1).abs() < 1e-12);
@@ -170,9 +171,9 @@ fn fast_cpu_matches_reference() {
             for alpha in [1.0, 2.5, 7.0, 12.0] {
                 let pot = Potential::new(kind, Some(alpha), None, set.len()).unwrap();
                 let mut g_ref = vec![0.0; x.len()];
-                let e_ref = Reference::new(pot).energy_grad(&x, &mut g_ref).unwrap();
+                let e_ref = CpuF64Scalar::new(pot).energy_grad(&x, &mut g_ref).unwrap();
                 for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
-                    let Ok(mut fast) = Fast::with_isa(pot, isa) else {
+                    let Ok(mut fast) = CpuF32::with_isa(pot, isa) else {
                         eprintln!("skipped: this CPU cannot run the {} kernel", isa.name());
                         continue;
                     };

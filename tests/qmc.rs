@@ -8,7 +8,7 @@ use crate::common;
 use common::{rel_err, run, stderr, stdout, tmp};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
-use unisphere::backend::{make, reference::Reference, Backend, BackendKind};
+use unisphere::backend::{make, reference::CpuF64Scalar, Backend, BackendKind};
 use unisphere::generate;
 use unisphere::measure::{self, qmc, voronoi, Options};
 use unisphere::optimize::{optimize, Options as OptOptions};
@@ -391,7 +391,7 @@ fn riesz_negative_potential_on_every_kernel() {
     for s in [-1.0, -0.5, -1.5] {
         let pot = Potential::new(Kind::Riesz, Some(s), None, set.len()).unwrap();
         let mut g_ref = vec![0.0; x.len()];
-        let e_ref = Reference::new(pot).energy_grad(&x, &mut g_ref).unwrap();
+        let e_ref = CpuF64Scalar::new(pot).energy_grad(&x, &mut g_ref).unwrap();
         let mut b = NeumaierSum::default();
         for i in 0..set.len() {
             for j in i + 1..set.len() {
@@ -406,8 +406,8 @@ fn riesz_negative_potential_on_every_kernel() {
             xp[k] += h;
             xm[k] -= h;
             let mut g = vec![0.0; x.len()];
-            let ep = Reference::new(pot).energy_grad(&xp, &mut g).unwrap();
-            let em = Reference::new(pot).energy_grad(&xm, &mut g).unwrap();
+            let ep = CpuF64Scalar::new(pot).energy_grad(&xp, &mut g).unwrap();
+            let em = CpuF64Scalar::new(pot).energy_grad(&xm, &mut g).unwrap();
             let fd = (ep - em) / (2.0 * h);
             assert!(
                 (fd - g_ref[k]).abs() < 1e-5 * g_ref[k].abs().max(1.0),
@@ -446,7 +446,7 @@ fn riesz_negative_potential_on_every_kernel() {
 fn optimizing_riesz_minus_one_maximises_the_sum_of_distances() {
     let start = generate::random(200, 21).unwrap();
     let pot = Potential::new(Kind::Riesz, Some(-1.0), None, start.len()).unwrap();
-    let out = optimize(&start, &mut Reference::new(pot), &OptOptions::default()).unwrap();
+    let out = optimize(&start, &mut CpuF64Scalar::new(pot), &OptOptions::default()).unwrap();
     let before = qmc::distance_sums(&start.points, None);
     let after = qmc::distance_sums(&out.points.points, None);
     assert!(after.distance_sum() > before.distance_sum());

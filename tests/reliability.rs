@@ -143,7 +143,7 @@ fn small_sets_and_polyhedra_never_panic_in_measure_optimize_or_run() {
         )
         .unwrap();
         for method in [optimize::Method::Lbfgs, optimize::Method::Gd] {
-            let mut b = backend::make(backend::BackendKind::CpuF64, pot).unwrap();
+            let mut b = backend::make(backend::BackendKind::Reference, pot).unwrap();
             let opts = optimize::Options {
                 method,
                 max_steps: 2000,
@@ -1244,7 +1244,7 @@ fn class5_large_alpha_energies_are_finite_where_the_sum_is() {
         );
         let x = set.to_flat();
         for kind_b in [
-            backend::BackendKind::CpuF64,
+            backend::BackendKind::Reference,
             backend::BackendKind::CpuF64Simd,
         ] {
             let mut b = backend::make(kind_b, pot).unwrap();
@@ -1690,7 +1690,7 @@ fn class5_large_alpha_on_the_f32_kernels() {
         );
         let x = set.to_flat();
         let mut g_ref = vec![0.0; x.len()];
-        let e_ref = backend::reference::Reference::new(pot)
+        let e_ref = backend::reference::CpuF64Scalar::new(pot)
             .energy_grad(&x, &mut g_ref)
             .unwrap();
         assert!(((e_ref - exact) / exact).abs() < 1e-9, "{name}: reference");
@@ -1704,7 +1704,7 @@ fn class5_large_alpha_on_the_f32_kernels() {
                  gradient {dg:.1e} (tolerance {tol:.1e})"
             );
         };
-        let mut cpu = backend::cpu::Fast::new(pot);
+        let mut cpu = backend::cpu_f32::CpuF32::new(pot);
         let mut g = vec![0.0; x.len()];
         let e = cpu.energy_grad(&x, &mut g).unwrap();
         check("cpu", e, &g);
@@ -1803,11 +1803,11 @@ fn class5_cpu_f64_simd_sums_energies_past_1e158() {
             "{kind} α={alpha}: {exact:e}"
         );
         let x = set.to_flat();
-        let mut b = backend::cpu64::Fast64::new(pot);
+        let mut b = backend::cpu_f64_simd::CpuF64Simd::new(pot);
         let mut g = vec![0.0; x.len()];
         let e = b.energy_grad(&x, &mut g).unwrap();
         let mut g_ref = vec![0.0; x.len()];
-        backend::reference::Reference::new(pot)
+        backend::reference::CpuF64Scalar::new(pot)
             .energy_grad(&x, &mut g_ref)
             .unwrap();
         assert!(

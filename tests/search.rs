@@ -6,7 +6,7 @@ use common::{bin, tmp};
 use glam::{DQuat, DVec3};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
-use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::backend::{cpu_f64_simd::CpuF64Simd, Backend};
 use unisphere::measure::symmetry::{default_tolerance, point_group};
 use unisphere::potential::Potential;
 use unisphere::search::{self, Fingerprint, Move};
@@ -26,7 +26,7 @@ const THOMSON: [(usize, f64, &str); 8] = [
 ];
 
 fn coulomb_factory() -> unisphere::Result<Box<dyn Backend>> {
-    Ok(Box::new(Fast64::new(Potential::coulomb())))
+    Ok(Box::new(CpuF64Simd::new(Potential::coulomb())))
 }
 
 /// Coulomb energy by brute force in f64, independent of the library's kernels.
@@ -203,7 +203,7 @@ fn lower_groups_and_broken_symmetry_are_named() {
 #[test]
 fn fingerprints_identify_rotated_and_reflected_copies_and_separate_close_minima() {
     let pot = Potential::coulomb();
-    let mut b = Fast64::new(pot);
+    let mut b = CpuF64Simd::new(pot);
     let start = generate::random(40, 11).unwrap();
     let m = optimize::optimize(&start, &mut b, &optimize::Options::default()).unwrap();
     let fp = Fingerprint::new(&m.points, m.energy);
@@ -334,7 +334,7 @@ fn ctrl_c_mid_search_leaves_a_valid_best_minimum() {
     let e = coulomb(&best);
     assert!((e - v["energy"].as_f64().unwrap()).abs() < 1e-9 * e);
     // A finished quench: L-BFGS from it converges at once, to the same energy.
-    let mut b = Fast64::new(Potential::coulomb());
+    let mut b = CpuF64Simd::new(Potential::coulomb());
     let again = optimize::optimize(&best, &mut b, &optimize::Options::default()).unwrap();
     assert!(
         again.steps <= 3,

@@ -3,7 +3,7 @@
 use crate::common;
 
 use std::time::Instant;
-use unisphere::backend::{cpu64::Fast64, Backend};
+use unisphere::backend::{cpu_f64_simd::CpuF64Simd, Backend};
 use unisphere::measure::symmetry::{default_tolerance, point_group};
 use unisphere::potential::Potential;
 use unisphere::search::{self, tammes};
@@ -38,7 +38,7 @@ fn min_angle(p: &PointSet) -> f64 {
 }
 
 fn factory() -> unisphere::Result<Box<dyn Backend>> {
-    Ok(Box::new(Fast64::new(Potential::coulomb())))
+    Ok(Box::new(CpuF64Simd::new(Potential::coulomb())))
 }
 
 #[test]
@@ -180,7 +180,7 @@ fn the_global_study_compares_the_lp_minimum_with_the_lowest_found() {
     assert_eq!(r.lp_defects, 12);
     // The LP minimum's STD/mean, independently: quench again, brute-force first peak.
     let pot = Potential::new(unisphere::potential::Kind::V3, Some(7.0), None, 72).unwrap();
-    let mut b = Fast64::new(pot);
+    let mut b = CpuF64Simd::new(pot);
     let lp = generate::lp(2, 1).unwrap();
     let q = unisphere::optimize::optimize(&lp, &mut b, &settings.options).unwrap();
     let want = common::first_peak_std_over_mean(&q.points);

@@ -104,12 +104,13 @@ fn backend_kind(name: &str) -> PyResult<BackendKind> {
     Ok(match name.to_ascii_lowercase().as_str() {
         "auto" => BackendKind::Auto,
         "cpu" => BackendKind::Cpu,
-        "cpu-f64" => BackendKind::CpuF64,
+        // `cpu-f64` is the reference's old name, still accepted as the command line accepts it.
+        "reference" | "cpu-f64" => BackendKind::Reference,
         "cpu-f64-simd" => BackendKind::CpuF64Simd,
         "gpu" => BackendKind::Gpu,
         _ => {
             return Err(value_error(format!(
-                "backend must be one of auto, cpu, cpu-f64, cpu-f64-simd, gpu; got {name:?}"
+                "backend must be one of auto, cpu, reference (or cpu-f64), cpu-f64-simd, gpu; got {name:?}"
             )))
         }
     })

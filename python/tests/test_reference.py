@@ -78,3 +78,14 @@ def test_healpix_equals_healpy(nside, nested):
     hp = pytest.importorskip("healpy", reason="healpy is not installed: the pix2vec cross-check is skipped")
     x, y, z = hp.pix2vec(nside, np.arange(12 * nside * nside), nest=nested)
     np.testing.assert_allclose(unisphere.healpix(nside, nested), np.stack([x, y, z], axis=1), rtol=0, atol=1e-15)
+
+
+def test_reference_backend_answers_to_its_old_name():
+    # `reference` is the scalar f64 backend; `cpu-f64`, its old name, is the same backend.
+    start = unisphere.random(120, seed=4)
+    a = unisphere.optimize(start, potential="v3", alpha=7.0, max_steps=15, backend="reference")
+    b = unisphere.optimize(start, potential="v3", alpha=7.0, max_steps=15, backend="cpu-f64")
+    assert a.energy == b.energy
+    assert np.array_equal(a.points, b.points)
+    with pytest.raises(ValueError, match="reference"):
+        unisphere.optimize(start, backend="cpu-f65")

@@ -209,9 +209,10 @@ def optimize(
     method : "lbfgs" | "gd"
         lbfgs reaches the minima in far fewer evaluations; gd is the paper's projected
         gradient descent with an adaptive step.
-    backend : "auto" | "cpu-f64-simd" | "cpu" | "gpu" | "cpu-f64"
+    backend : "auto" | "cpu-f64-simd" | "cpu" | "gpu" | "reference"
         auto: a hardware GPU if present, else cpu-f64-simd. cpu and gpu compute pair terms
-        in f32 and finish in f64 (unless polish=False).
+        in f32 and finish in f64 (unless polish=False). reference is the scalar f64
+        reference ("cpu-f64", its old name, is accepted).
     gtol : float
         Converged when max_i |∇_t E_i| / mean_i |∇E_i| ≤ gtol.
     max_steps : int

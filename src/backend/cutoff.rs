@@ -11,7 +11,7 @@
 //! [`crate::backend::cutoff::choose`] bounds.
 
 use super::clusters::{ClusterList, CLUSTER, PADDING};
-use super::simd64::{self, Isa64};
+use super::kernel::{clusters_f64, Isa};
 use super::{Backend, Precision};
 use crate::error::{CutoffError, Result};
 use crate::potential::{Cutoff, Potential};
@@ -32,7 +32,7 @@ pub struct CutoffBackend {
     pot: Potential,
     cut: Cutoff,
     list: ClusterList,
-    isa: Isa64,
+    isa: Isa,
     /// ∫ (V − V_c) r dr and ∫ (V − V_c)' (r/2) r dr over [rs, 2] (see
     /// [`Cutoff::tail_integrals`]).
     tails: (f64, f64),
@@ -53,7 +53,7 @@ impl CutoffBackend {
             pot,
             cut,
             list: ClusterList::new(rc, skin),
-            isa: Isa64::detect(),
+            isa: Isa::detect(),
             tails: cut.tail_integrals(&pot),
             stop: Default::default(),
         })
@@ -96,13 +96,13 @@ impl CutoffBackend {
     /// where some point moved past the skin.
     pub fn truncated(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
         self.list.update(x);
-        simd64::cutoff_energy_grad(&self.pot, self.isa, self.cut, &self.list, x, grad)
+        clusters_f64::cutoff_energy_grad(&self.pot, self.isa, self.cut, &self.list, x, grad)
     }
 
     /// As [`CutoffBackend::truncated`], polling the stop flag: None once it is set.
     fn truncated_stoppable(&mut self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
         self.list.update(x);
-        simd64::cutoff_energy_grad_stoppable(
+        clusters_f64::cutoff_energy_grad_stoppable(
             &self.pot, self.isa, self.cut, &self.list, x, grad, &self.stop,
         )
     }
@@ -134,9 +134,16 @@ fn eval_clusters(
     if stop.is_set() {
         return Err(crate::error::Error::Interrupted);
     }
-    let mut parts =
-        simd64::cutoff_cluster_energies_stoppable(pot, Isa64::detect(), cut, &list, x, grad, stop)
-            .ok_or(crate::error::Error::Interrupted)?;
+    let mut parts = clusters_f64::cutoff_cluster_energies_stoppable(
+        pot,
+        Isa::detect(),
+        cut,
+        &list,
+        x,
+        grad,
+        stop,
+    )
+    .ok_or(crate::error::Error::Interrupted)?;
     let (te, tr) = cut.tail_integrals(pot);
     let nf = n as f64;
     let radial = 0.5 * (nf - 1.0) * tr;

@@ -2,28 +2,28 @@
 //!
 //! | backend | module | pair terms | sum |
 //! | --- | --- | --- | --- |
-//! | `cpu-f64` | [`reference`] | f64, scalar | all pairs, compensated: the reference |
-//! | `cpu-f64-simd` | [`cpu64`] on [`simd64`] | f64, SIMD lanes | all pairs |
-//! | `cpu` | [`cpu`] on [`simd`] | f32 (double-f32 coordinates) | all pairs, finished in f64 |
+//! | `reference` (alias `cpu-f64`) | [`reference`] ([`CpuF64Scalar`](reference::CpuF64Scalar)) | f64, scalar | all pairs, compensated: the reference |
+//! | `cpu-f64-simd` | [`cpu_f64_simd`] on [`kernel::allpairs_f64`] | f64, SIMD lanes | all pairs |
+//! | `cpu` | [`cpu_f32`] on [`kernel::allpairs_f32`] | f32 (double-f32 coordinates) | all pairs, finished in f64 |
 //! | `gpu` | [`gpu`] (`forces.wgsl`) | f32 | all pairs, finished in f64 |
-//! | `cpu-f64-cutoff` | [`cutoff`] on [`clusters`] | f64, SIMD lanes | pairs within rc + tail |
+//! | `cpu-f64-cutoff` | [`cutoff`] on [`clusters`] and [`kernel::clusters_f64`] | f64, SIMD lanes | pairs within rc + tail |
 //! | `gpu-cutoff` | [`gpu::cutoff`] (`cells.wgsl`) | f32 | pairs within rc + tail, finished on `cpu-f64-cutoff` |
 //! | `cpu-f64-fmm` | [`farfield`] | f64 (near field on SIMD lanes) | fast multipole sum at a tolerance, long range |
 //!
+//! [`kernel`] gathers the CPU kernels (one ISA choice, one lane trait, one dispatch).
 //! [`neighbours`] holds the cell grid the cutoff paths sort points into; [`engine`] the
 //! gradient-descent engine trait a backend may keep its points on the device with.
 
 pub mod clusters;
-pub mod cpu;
-pub mod cpu64;
+pub mod cpu_f32;
+pub mod cpu_f64_simd;
 pub mod cutoff;
 pub mod engine;
 pub mod farfield;
 pub mod gpu;
+pub mod kernel;
 pub mod neighbours;
 pub mod reference;
-pub mod simd;
-pub mod simd64;
 mod tiles;
 
 pub use engine::{Difference, GdEngine, GdState, HostEngine};
@@ -33,7 +33,7 @@ use crate::potential::Potential;
 
 /// Energy and gradient of a point set: what every optimizer needs.
 pub trait Backend {
-    /// What runs: "cpu-f64", "cpu (avx512)", "gpu (NVIDIA H100)".
+    /// What runs: "reference", "cpu (avx512)", "gpu (NVIDIA H100)".
     fn name(&self) -> String;
     /// E = Σ_{i<j} V(|x_i − x_j|) at the unit vectors `x` (flat, 3N) and its Euclidean
     /// gradient, written to `grad` (3N).
@@ -58,7 +58,7 @@ pub trait Backend {
     /// The f64 backend that finishes this one's runs where its pair terms are f32: the same
     /// energy function in f64 (all pairs here; a cutoff backend's twin keeps its rc).
     fn f64_twin(&self) -> Result<Box<dyn Backend>> {
-        Ok(Box::new(cpu64::Fast64::new(self.potential())))
+        Ok(Box::new(cpu_f64_simd::CpuF64Simd::new(self.potential())))
     }
     /// Hands the backend a stop flag to poll inside long evaluations (between blocks of
     /// pair terms); an evaluation cut short returns [`Error::Interrupted`](crate::Error).
@@ -87,8 +87,10 @@ pub enum BackendKind {
     /// Fast mixed precision: f32 pair terms (double-f32 coordinate differences), f64 sums,
     /// AVX-512 / AVX2 / portable SIMD chosen at run time, all cores.
     Cpu,
-    /// The f64 reference: scalar, compensated sums.
-    CpuF64,
+    /// The f64 reference: scalar, compensated sums (also accepted as `cpu-f64`, its old name).
+    #[cfg_attr(feature = "cli", value(alias = "cpu-f64"))]
+    #[serde(alias = "cpu-f64")]
+    Reference,
     /// f64 pair terms on SIMD lanes (AVX-512 / AVX2 / portable), all cores: what `cpu` and
     /// `gpu` runs finish in.
     CpuF64Simd,
@@ -102,7 +104,7 @@ impl BackendKind {
         match self {
             BackendKind::Auto => "auto",
             BackendKind::Cpu => "cpu",
-            BackendKind::CpuF64 => "cpu-f64",
+            BackendKind::Reference => "reference",
             BackendKind::CpuF64Simd => "cpu-f64-simd",
             BackendKind::Gpu => "gpu",
         }
@@ -131,11 +133,11 @@ pub fn make_with(
         // instead of 1e-11) or tips GD into another basin (PCS). BENCHMARKS.md has numbers.
         BackendKind::Auto => match gpu::pick_adapter(gpu_opts, true) {
             Ok(a) => Box::new(gpu::GpuBackend::on(pot, &a, gpu_opts)?),
-            Err(_) => Box::new(cpu64::Fast64::new(pot)),
+            Err(_) => Box::new(cpu_f64_simd::CpuF64Simd::new(pot)),
         },
-        BackendKind::Cpu => Box::new(cpu::Fast::new(pot)),
-        BackendKind::CpuF64 => Box::new(reference::Reference::new(pot)),
-        BackendKind::CpuF64Simd => Box::new(cpu64::Fast64::new(pot)),
+        BackendKind::Cpu => Box::new(cpu_f32::CpuF32::new(pot)),
+        BackendKind::Reference => Box::new(reference::CpuF64Scalar::new(pot)),
+        BackendKind::CpuF64Simd => Box::new(cpu_f64_simd::CpuF64Simd::new(pot)),
         BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, gpu_opts)?),
     })
 }

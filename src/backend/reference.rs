@@ -1,4 +1,4 @@
-//! `cpu-f64`: the reference backend. Straight all-pairs sums in f64, compensated, one
+//! `reference` (formerly `cpu-f64`, still accepted): the scalar f64 reference backend. Straight all-pairs sums in f64, compensated, one
 //! row per point (each pair is evaluated from both sides, so rows are independent).
 
 use super::{Backend, Precision};
@@ -8,14 +8,14 @@ use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
 
-pub struct Reference {
+pub struct CpuF64Scalar {
     pub pot: Potential,
     stop: crate::stop::StopFlag,
 }
 
-impl Reference {
-    pub fn new(pot: Potential) -> Reference {
-        Reference {
+impl CpuF64Scalar {
+    pub fn new(pot: Potential) -> CpuF64Scalar {
+        CpuF64Scalar {
             pot,
             stop: Default::default(),
         }
@@ -47,9 +47,9 @@ pub fn row(pot: &Potential, pts: &[DVec3], i: usize) -> (f64, DVec3) {
     (e.value(), DVec3::new(gx.value(), gy.value(), gz.value()))
 }
 
-impl Backend for Reference {
+impl Backend for CpuF64Scalar {
     fn name(&self) -> String {
-        "cpu-f64".into()
+        "reference".into()
     }
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {

@@ -119,7 +119,7 @@ impl PotentialArgs {
 #[derive(Args, Debug, Clone)]
 pub struct BackendArgs {
     /// Where energies and gradients are computed: cpu-f64-simd (f64 SIMD, all cores), cpu
-    /// (f32 SIMD, finished in f64), cpu-f64 (the scalar reference), gpu (WGSL through wgpu,
+    /// (f32 SIMD, finished in f64), reference (the scalar f64 reference; also cpu-f64), gpu (WGSL through wgpu,
     /// finished in f64 on the CPU), auto (a hardware GPU if present, else cpu-f64-simd).
     #[arg(long, value_enum, default_value_t = BackendKind::Auto, global = true)]
     pub backend: BackendKind,

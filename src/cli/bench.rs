@@ -16,7 +16,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_values_t = [1024usize, 4096, 16384, 65536])]
     pub n: Vec<usize>,
     /// Backends to compare (comma-separated; gpu needs a Vulkan, Metal or DX12 adapter).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [BackendKind::CpuF64, BackendKind::CpuF64Simd, BackendKind::Cpu, BackendKind::Gpu])]
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [BackendKind::Reference, BackendKind::CpuF64Simd, BackendKind::Cpu, BackendKind::Gpu])]
     pub backends: Vec<BackendKind>,
     #[command(flatten)]
     pub potential: PotentialArgs,

@@ -408,7 +408,7 @@ fn optimize_and_report(
         }
         if matches!(
             o.backend.backend,
-            BackendKind::Cpu | BackendKind::CpuF64 | BackendKind::CpuF64Simd
+            BackendKind::Cpu | BackendKind::Reference | BackendKind::CpuF64Simd
         ) {
             if let Ok(a) = unisphere::backend::gpu::pick_adapter(
                 &super::args::gpu_options(o.backend.adapter.adapter.as_deref()),

@@ -24,7 +24,7 @@ pub mod harmonic;
 pub mod near;
 pub mod tree;
 
-use super::simd64::Isa64;
+use super::kernel::{multiversion, Isa};
 use super::{Backend, Precision};
 use crate::error::Result;
 use crate::potential::Potential;
@@ -219,7 +219,7 @@ pub struct FarField {
     nu: f64,
     c: f64,
     near: NearConsts,
-    isa: Isa64,
+    isa: Isa,
     stop: StopFlag,
 }
 
@@ -250,7 +250,7 @@ impl FarField {
             // V = c·r^−α: c = V(1).
             c: pot.value(1.0),
             near: NearConsts::new(&pot),
-            isa: Isa64::detect(),
+            isa: Isa::detect(),
             stop: StopFlag::never(),
         })
     }
@@ -265,7 +265,7 @@ impl FarField {
     }
 
     /// A specific near-field kernel (tests compare them).
-    pub fn set_isa(&mut self, isa: Isa64) -> Result<()> {
+    pub fn set_isa(&mut self, isa: Isa) -> Result<()> {
         if !isa.available() {
             return Err(crate::error::Error::IsaUnavailable(isa.name()));
         }
@@ -660,7 +660,7 @@ impl FarField {
 /// Sources are batched by that degree (highest first, then list order).
 #[allow(clippy::too_many_arguments)]
 fn m2l_node_harmonic(
-    isa: Isa64,
+    isa: Isa,
     h: &Harmonic,
     adaptive: Option<f64>,
     target: &tree::Node,
@@ -738,23 +738,10 @@ fn m2l_node_harmonic(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn m2l_harmonic_batch(
-    isa: Isa64,
-    h: &Harmonic,
-    p: usize,
-    r: &[Lane; 3],
-    mr: &[Lane],
-    mi: &[Lane],
-    or_: &mut [Lane],
-    oi: &mut [Lane],
-    acc_r: &mut [Lane],
-    acc_i: &mut [Lane],
-) {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn avx512(
+multiversion! {
+    /// M2L of one batch by solid harmonics, compiled for `isa`'s features (the loops are
+    /// written for the compiler to vectorize over the 8 lanes).
+    fn m2l_harmonic_batch(
         h: &Harmonic,
         p: usize,
         r: &[Lane; 3],
@@ -766,49 +753,13 @@ fn m2l_harmonic_batch(
         acc_i: &mut [Lane],
     ) {
         h.m2l_batch(p, r, mr, mi, or_, oi, acc_r, acc_i);
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn avx2(
-        h: &Harmonic,
-        p: usize,
-        r: &[Lane; 3],
-        mr: &[Lane],
-        mi: &[Lane],
-        or_: &mut [Lane],
-        oi: &mut [Lane],
-        acc_r: &mut [Lane],
-        acc_i: &mut [Lane],
-    ) {
-        h.m2l_batch(p, r, mr, mi, or_, oi, acc_r, acc_i);
-    }
-    match isa {
-        // SAFETY: `isa` is available (checked when it was set).
-        #[cfg(target_arch = "x86_64")]
-        Isa64::Avx512 => unsafe { avx512(h, p, r, mr, mi, or_, oi, acc_r, acc_i) },
-        #[cfg(target_arch = "x86_64")]
-        Isa64::Avx2 => unsafe { avx2(h, p, r, mr, mi, or_, oi, acc_r, acc_i) },
-        _ => h.m2l_batch(p, r, mr, mi, or_, oi, acc_r, acc_i),
     }
 }
 
-/// M2L of one batch on the widest lanes this CPU has (the loops are written for the
-/// compiler to vectorize over the 8 lanes).
-#[allow(clippy::too_many_arguments)]
-fn m2l_batch(
-    isa: Isa64,
-    t: &Tables,
-    c: f64,
-    nu: f64,
-    r: &[Lane; 3],
-    mu: &[Lane],
-    d: &mut [Lane],
-    acc: &mut [Lane],
-) {
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    unsafe fn avx512(
+multiversion! {
+    /// M2L of one batch by Cartesian derivatives, compiled for `isa`'s features (the loops
+    /// are written for the compiler to vectorize over the 8 lanes).
+    fn m2l_batch(
         t: &Tables,
         c: f64,
         nu: f64,
@@ -819,31 +770,6 @@ fn m2l_batch(
     ) {
         t.derivatives(c, nu, r, d);
         t.m2l(mu, d, acc);
-    }
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn avx2(
-        t: &Tables,
-        c: f64,
-        nu: f64,
-        r: &[Lane; 3],
-        mu: &[Lane],
-        d: &mut [Lane],
-        acc: &mut [Lane],
-    ) {
-        t.derivatives(c, nu, r, d);
-        t.m2l(mu, d, acc);
-    }
-    match isa {
-        // SAFETY: `isa` is available (checked when it was set).
-        #[cfg(target_arch = "x86_64")]
-        Isa64::Avx512 => unsafe { avx512(t, c, nu, r, mu, d, acc) },
-        #[cfg(target_arch = "x86_64")]
-        Isa64::Avx2 => unsafe { avx2(t, c, nu, r, mu, d, acc) },
-        _ => {
-            t.derivatives(c, nu, r, d);
-            t.m2l(mu, d, acc);
-        }
     }
 }
 

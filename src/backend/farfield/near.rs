@@ -1,11 +1,11 @@
 //! The near field: one-sided pair sums of target points against source ranges, on the f64
-//! SIMD pair terms of `simd64` (the same 1/r, powers and exp2/log2 as `cpu-f64-simd`).
+//! SIMD pair terms of [`allpairs_f64`] (the same 1/r, powers and exp2/log2 as `cpu-f64-simd`).
 
 #![allow(clippy::missing_safety_doc)]
 
-use crate::backend::simd64::{self, Consts, Isa64, Lanes64, Portable, IOTA};
-#[cfg(target_arch = "x86_64")]
-use crate::backend::simd64::{Avx2, Avx512};
+use crate::backend::kernel::allpairs_f64::{self, Consts, IOTA};
+use crate::backend::kernel::lanes64::{self, F64Lanes};
+use crate::backend::kernel::{multiversion, Isa};
 use crate::potential::Potential;
 
 /// Lanes past the last point: vector loads near the end read these (masked off).
@@ -51,7 +51,7 @@ pub struct NearConsts {
 
 impl NearConsts {
     pub fn new(pot: &Potential) -> NearConsts {
-        let (k, int_alpha, _) = simd64::consts(pot);
+        let (k, int_alpha, _) = allpairs_f64::consts(pot);
         // The general path's w carries the kernel constants' shift (0 but at very large α).
         let sc = pot.scaled_with(k.shift);
         // Own kernels for α = 1, 2, 3 (the long-range integers); any other α through the
@@ -79,7 +79,7 @@ impl NearConsts {
 /// ascending), every pair with j ≠ i: adds Σ w to `phi[i − t0]` and Σ s·(x_i − x_j) to
 /// `g[i − t0]` (unscaled: see [`NearConsts`]).
 #[inline(always)]
-unsafe fn rows<L: Lanes64, const A: u32>(
+unsafe fn rows<L: F64Lanes, const A: u32>(
     xs: &Coords,
     k: Consts,
     (t0, t1): (usize, usize),
@@ -98,7 +98,7 @@ unsafe fn rows<L: Lanes64, const A: u32>(
             while j < s1 {
                 let d = [0, 1, 2].map(|c| L::sub(xi[c], L::load(ptr[c].add(j))));
                 let r2 = L::fma(d[0], d[0], L::fma(d[1], d[1], L::mul(d[2], d[2])));
-                let (_, mut w, mut s) = simd64::terms::<L, false, A>(k, r2);
+                let (_, mut w, mut s) = allpairs_f64::terms::<L, false, A>(k, r2);
                 // i inside this vector and this range (else the range's end masks).
                 let has_i = j <= i && i < (j + L::N).min(s1);
                 if has_i || j + L::N > s1 {
@@ -133,38 +133,30 @@ unsafe fn rows<L: Lanes64, const A: u32>(
     }
 }
 
-macro_rules! entry {
-    ($name:ident, $lanes:ty, $($feature:literal)?) => {
-        $(#[target_feature(enable = $feature)])?
-        unsafe fn $name(
-            xs: &Coords,
-            nc: &NearConsts,
-            t: (usize, usize),
-            src: &[(u32, u32)],
-            phi: &mut [f64],
-            g: &mut [[f64; 3]],
-        ) {
-            match nc.int_alpha {
-                1 => rows::<$lanes, 1>(xs, nc.k, t, src, phi, g),
-                2 => rows::<$lanes, 2>(xs, nc.k, t, src, phi, g),
-                3 => rows::<$lanes, 3>(xs, nc.k, t, src, phi, g),
-                _ => rows::<$lanes, 0>(xs, nc.k, t, src, phi, g),
-            }
+multiversion! {
+    /// [`rows`] on `isa`'s lanes, by the kernel for the exponent.
+    fn rows_on(
+        xs: &Coords,
+        nc: &NearConsts,
+        t: (usize, usize),
+        src: &[(u32, u32)],
+        phi: &mut [f64],
+        g: &mut [[f64; 3]],
+    ), lanes L in lanes64 {
+        match nc.int_alpha {
+            1 => rows::<L, 1>(xs, nc.k, t, src, phi, g),
+            2 => rows::<L, 2>(xs, nc.k, t, src, phi, g),
+            3 => rows::<L, 3>(xs, nc.k, t, src, phi, g),
+            _ => rows::<L, 0>(xs, nc.k, t, src, phi, g),
         }
-    };
+    }
 }
-
-#[cfg(target_arch = "x86_64")]
-entry!(rows_avx512, Avx512, "avx512f");
-#[cfg(target_arch = "x86_64")]
-entry!(rows_avx2, Avx2, "avx2,fma");
-entry!(rows_portable, Portable,);
 
 /// Targets `t` (positions, half-open) against the source ranges `src` (ascending, inside
 /// 0..N), pairs j ≠ i: adds the unscaled Σ w and Σ s·(x_i − x_j) to `phi` and `g` (one entry
 /// per target). `isa` must be available.
 pub fn near(
-    isa: Isa64,
+    isa: Isa,
     xs: &Coords,
     nc: &NearConsts,
     t: (usize, usize),
@@ -175,14 +167,6 @@ pub fn near(
     assert!(isa.available(), "{} is not available", isa.name());
     assert!(t.1 <= xs.n && phi.len() >= t.1 - t.0 && g.len() >= t.1 - t.0);
     assert!(src.iter().all(|&(a, b)| a <= b && b as usize <= xs.n));
-    // SAFETY: the ISA was checked above; loads stay within the points and their TAIL.
-    unsafe {
-        match isa {
-            #[cfg(target_arch = "x86_64")]
-            Isa64::Avx512 => rows_avx512(xs, nc, t, src, phi, g),
-            #[cfg(target_arch = "x86_64")]
-            Isa64::Avx2 => rows_avx2(xs, nc, t, src, phi, g),
-            _ => rows_portable(xs, nc, t, src, phi, g),
-        }
-    }
+    // Loads stay within the points and their TAIL (asserted above).
+    rows_on(isa, xs, nc, t, src, phi, g)
 }

@@ -296,7 +296,7 @@ impl Backend for GpuBackend {
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
         let n = x.len() / 3;
-        let sc = crate::backend::cpu::scaled_at(&self.k.pot, x);
+        let sc = crate::backend::cpu_f32::scaled_at(&self.k.pot, x);
         let b = self.upload(x, 0)?;
         let k = &*self.k;
         k.use_scaled(&sc);
@@ -403,7 +403,7 @@ impl GpuBackend {
     pub fn device_gd(&mut self, start: &[f64]) -> Result<DeviceGd> {
         // The shift is chosen at the start and kept: GD's accepted steps lower the energy,
         // so the largest term grows by far less than f32's headroom above it (2^126).
-        let sc = crate::backend::cpu::scaled_at(&self.k.pot, start);
+        let sc = crate::backend::cpu_f32::scaled_at(&self.k.pot, start);
         let b = self.upload(start, 0)?;
         let k = self.k.clone();
         k.use_scaled(&sc);

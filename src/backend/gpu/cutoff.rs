@@ -407,7 +407,7 @@ impl Backend for GpuCutoff {
         let cells = CellOrder::new(x, self.cut.rc);
         self.sorts += 1;
         // Large α: shifted so that the largest term fits f32 (see `Scaled::f32_shift`).
-        let sc = crate::backend::cpu::scaled_at(&self.pot, x);
+        let sc = crate::backend::cpu_f32::scaled_at(&self.pot, x);
         if sc.shift != self.scaled.shift {
             self.gpu
                 .write(&self.pot_params, bytemuck::bytes_of(&sc.f32_params()));

@@ -1,51 +1,51 @@
 //! `cpu-f64-simd`: the fast f64 backend, every pair term in f64 on SIMD lanes (kernel in
-//! `simd64.rs`). It matches the scalar reference `cpu-f64` to ~1e-15 at ~10× its speed, and
+//! [`kernel::allpairs_f64`](super::kernel::allpairs_f64)). It matches the scalar `reference` to ~1e-15 at ~10× its speed, and
 //! is what mixed-precision runs finish in once the f32 kernels stop resolving progress.
 
-use super::simd64::{self, Isa64};
+use super::kernel::{allpairs_f64, Isa};
 use super::{Backend, Precision};
 use crate::error::{Error, Result};
 use crate::potential::Potential;
 
-pub struct Fast64 {
+pub struct CpuF64Simd {
     pot: Potential,
-    isa: Isa64,
+    isa: Isa,
     stop: crate::stop::StopFlag,
 }
 
-impl Fast64 {
-    pub fn new(pot: Potential) -> Fast64 {
-        Fast64 {
+impl CpuF64Simd {
+    pub fn new(pot: Potential) -> CpuF64Simd {
+        CpuF64Simd {
             pot,
-            isa: Isa64::detect(),
+            isa: Isa::detect(),
             stop: Default::default(),
         }
     }
 
     /// A specific kernel (tests compare them); an error where this CPU cannot run it.
-    pub fn with_isa(pot: Potential, isa: Isa64) -> Result<Fast64> {
+    pub fn with_isa(pot: Potential, isa: Isa) -> Result<CpuF64Simd> {
         if !isa.available() {
             return Err(Error::IsaUnavailable(isa.name()));
         }
-        Ok(Fast64 {
+        Ok(CpuF64Simd {
             pot,
             isa,
             stop: Default::default(),
         })
     }
 
-    pub fn isa(&self) -> Isa64 {
+    pub fn isa(&self) -> Isa {
         self.isa
     }
 }
 
-impl Backend for Fast64 {
+impl Backend for CpuF64Simd {
     fn name(&self) -> String {
         format!("cpu-f64-simd ({})", self.isa.name())
     }
 
     fn energy_grad(&mut self, x: &[f64], grad: &mut [f64]) -> Result<f64> {
-        simd64::energy_grad_stoppable(&self.pot, self.isa, x, grad, &self.stop)
+        allpairs_f64::energy_grad_stoppable(&self.pot, self.isa, x, grad, &self.stop)
             .ok_or(Error::Interrupted)
     }
 
@@ -58,7 +58,7 @@ impl Backend for Fast64 {
     }
 
     fn precision(&self) -> f64 {
-        // Pair terms to a few ulp, compensated sums (tests/kernel_f64.rs: ≤ 1e-13 vs cpu-f64).
+        // Pair terms to a few ulp, compensated sums (tests/kernel_f64.rs: ≤ 1e-13 vs the reference).
         1e-14
     }
 

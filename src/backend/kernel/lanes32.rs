@@ -1,37 +1,19 @@
-//! A few f32 vector operations, implemented for AVX-512, AVX2+FMA and portable arrays, so
-//! that one generic kernel compiles to each. The kernel is chosen at run time
-//! (`is_x86_feature_detected!`), never by the build machine's flags.
+//! f32 lanes for the `cpu` kernel ([`allpairs_f32`](super::allpairs_f32)): AVX-512 (16),
+//! AVX2+FMA (8) and portable arrays (8), and the f32 math on them.
 
 #![allow(clippy::missing_safety_doc, clippy::needless_range_loop)]
 
-/// f32 lanes. Every method is `unsafe` because the x86 ones need their CPU feature: call
-/// them only inside a function compiled with `#[target_feature]` for that feature.
-pub trait Lanes: Copy {
-    const N: usize;
-    unsafe fn splat(x: f32) -> Self;
-    unsafe fn load(p: *const f32) -> Self;
-    unsafe fn store(self, p: *mut f32);
-    unsafe fn add(a: Self, b: Self) -> Self;
-    unsafe fn sub(a: Self, b: Self) -> Self;
-    unsafe fn mul(a: Self, b: Self) -> Self;
-    /// a·b + c
-    unsafe fn fma(a: Self, b: Self, c: Self) -> Self;
-    /// c − a·b
-    unsafe fn fnma(a: Self, b: Self, c: Self) -> Self;
+pub use super::lanes::Lanes;
+
+/// The f32 math on [`Lanes`]: rsqrt from a 12-bit approximation plus a Newton step, exp2
+/// and log2 to about f32 precision.
+pub trait F32Lanes: Lanes<S = f32> {
     /// 1/√a to about 12 bits (refined by the caller).
     unsafe fn rsqrt_approx(a: Self) -> Self;
-    /// `v` where `a > t`, else 0 (NaN in `a` gives 0).
-    unsafe fn keep_gt(a: Self, t: Self, v: Self) -> Self;
-    /// `v` where `lo < a < hi`, else 0.
-    unsafe fn keep_between(a: Self, lo: Self, hi: Self, v: Self) -> Self;
-    unsafe fn sum(a: Self) -> f32;
     /// Nearest integer, as a float.
     unsafe fn round(a: Self) -> Self;
     /// 2^k for integral k in [−126, 127].
     unsafe fn pow2i(k: Self) -> Self;
-    /// (e, m) with a = m · 2^e and m in [√½, √2), for finite a > 0.
-    unsafe fn split(a: Self) -> (Self, Self);
-    unsafe fn div(a: Self, b: Self) -> Self;
 
     /// 1/√a to f32 precision: the approximation plus one Newton step.
     #[inline(always)]
@@ -104,6 +86,7 @@ impl Portable {
 }
 
 impl Lanes for Portable {
+    type S = f32;
     const N: usize = 8;
     #[inline(always)]
     unsafe fn splat(x: f32) -> Self {
@@ -138,10 +121,6 @@ impl Lanes for Portable {
         Self::sub(c, Self::mul(a, b))
     }
     #[inline(always)]
-    unsafe fn rsqrt_approx(a: Self) -> Self {
-        Self::map(a, |x| 1.0 / x.sqrt())
-    }
-    #[inline(always)]
     unsafe fn keep_gt(a: Self, t: Self, v: Self) -> Self {
         let mut o = [0.0; 8];
         for k in 0..8 {
@@ -166,14 +145,6 @@ impl Lanes for Portable {
         a.0.iter().sum()
     }
     #[inline(always)]
-    unsafe fn round(a: Self) -> Self {
-        Self::map(a, f32::round)
-    }
-    #[inline(always)]
-    unsafe fn pow2i(k: Self) -> Self {
-        Self::map(k, |k| f32::from_bits(((k as i32 + 127) as u32) << 23))
-    }
-    #[inline(always)]
     unsafe fn split(a: Self) -> (Self, Self) {
         let mut e = [0.0; 8];
         let mut m = [0.0; 8];
@@ -185,6 +156,21 @@ impl Lanes for Portable {
     #[inline(always)]
     unsafe fn div(a: Self, b: Self) -> Self {
         Self::zip(a, b, |x, y| x / y)
+    }
+}
+
+impl F32Lanes for Portable {
+    #[inline(always)]
+    unsafe fn rsqrt_approx(a: Self) -> Self {
+        Self::map(a, |x| 1.0 / x.sqrt())
+    }
+    #[inline(always)]
+    unsafe fn round(a: Self) -> Self {
+        Self::map(a, f32::round)
+    }
+    #[inline(always)]
+    unsafe fn pow2i(k: Self) -> Self {
+        Self::map(k, |k| f32::from_bits(((k as i32 + 127) as u32) << 23))
     }
 }
 
@@ -206,7 +192,7 @@ pub use x86::{Avx2, Avx512};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::Lanes;
+    use super::{F32Lanes, Lanes};
     use std::arch::x86_64::*;
 
     #[derive(Clone, Copy)]
@@ -215,6 +201,7 @@ mod x86 {
     pub struct Avx2(__m256);
 
     impl Lanes for Avx512 {
+        type S = f32;
         const N: usize = 16;
         #[inline(always)]
         unsafe fn splat(x: f32) -> Self {
@@ -249,10 +236,6 @@ mod x86 {
             Avx512(_mm512_fnmadd_ps(a.0, b.0, c.0))
         }
         #[inline(always)]
-        unsafe fn rsqrt_approx(a: Self) -> Self {
-            Avx512(_mm512_rsqrt14_ps(a.0))
-        }
-        #[inline(always)]
         unsafe fn keep_gt(a: Self, t: Self, v: Self) -> Self {
             let m = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(a.0, t.0);
             Avx512(_mm512_maskz_mov_ps(m, v.0))
@@ -266,17 +249,6 @@ mod x86 {
         #[inline(always)]
         unsafe fn sum(a: Self) -> f32 {
             _mm512_reduce_add_ps(a.0)
-        }
-        #[inline(always)]
-        unsafe fn round(a: Self) -> Self {
-            Avx512(_mm512_roundscale_ps::<
-                { _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC },
-            >(a.0))
-        }
-        #[inline(always)]
-        unsafe fn pow2i(k: Self) -> Self {
-            let i = _mm512_add_epi32(_mm512_cvtps_epi32(k.0), _mm512_set1_epi32(127));
-            Avx512(_mm512_castsi512_ps(_mm512_slli_epi32::<23>(i)))
         }
         #[inline(always)]
         unsafe fn split(a: Self) -> (Self, Self) {
@@ -297,7 +269,26 @@ mod x86 {
         }
     }
 
+    impl F32Lanes for Avx512 {
+        #[inline(always)]
+        unsafe fn rsqrt_approx(a: Self) -> Self {
+            Avx512(_mm512_rsqrt14_ps(a.0))
+        }
+        #[inline(always)]
+        unsafe fn round(a: Self) -> Self {
+            Avx512(_mm512_roundscale_ps::<
+                { _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC },
+            >(a.0))
+        }
+        #[inline(always)]
+        unsafe fn pow2i(k: Self) -> Self {
+            let i = _mm512_add_epi32(_mm512_cvtps_epi32(k.0), _mm512_set1_epi32(127));
+            Avx512(_mm512_castsi512_ps(_mm512_slli_epi32::<23>(i)))
+        }
+    }
+
     impl Lanes for Avx2 {
+        type S = f32;
         const N: usize = 8;
         #[inline(always)]
         unsafe fn splat(x: f32) -> Self {
@@ -332,16 +323,6 @@ mod x86 {
             Avx2(_mm256_fnmadd_ps(a.0, b.0, c.0))
         }
         #[inline(always)]
-        unsafe fn rsqrt_approx(a: Self) -> Self {
-            // 12 bits: one Newton step here, one more in `rsqrt`, to reach AVX-512's accuracy.
-            let y = _mm256_rsqrt_ps(a.0);
-            let ay2 = _mm256_mul_ps(_mm256_mul_ps(a.0, y), y);
-            Avx2(_mm256_mul_ps(
-                y,
-                _mm256_fmadd_ps(_mm256_set1_ps(-0.5), ay2, _mm256_set1_ps(1.5)),
-            ))
-        }
-        #[inline(always)]
         unsafe fn keep_gt(a: Self, t: Self, v: Self) -> Self {
             Avx2(_mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(a.0, t.0), v.0))
         }
@@ -361,17 +342,6 @@ mod x86 {
             _mm_cvtss_f32(s)
         }
         #[inline(always)]
-        unsafe fn round(a: Self) -> Self {
-            Avx2(_mm256_round_ps::<
-                { _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC },
-            >(a.0))
-        }
-        #[inline(always)]
-        unsafe fn pow2i(k: Self) -> Self {
-            let i = _mm256_add_epi32(_mm256_cvtps_epi32(k.0), _mm256_set1_epi32(127));
-            Avx2(_mm256_castsi256_ps(_mm256_slli_epi32::<23>(i)))
-        }
-        #[inline(always)]
         unsafe fn split(a: Self) -> (Self, Self) {
             let bits = _mm256_castps_si256(a.0);
             let e = _mm256_sub_epi32(_mm256_srli_epi32::<23>(bits), _mm256_set1_epi32(127));
@@ -388,6 +358,30 @@ mod x86 {
         #[inline(always)]
         unsafe fn div(a: Self, b: Self) -> Self {
             Avx2(_mm256_div_ps(a.0, b.0))
+        }
+    }
+
+    impl F32Lanes for Avx2 {
+        #[inline(always)]
+        unsafe fn rsqrt_approx(a: Self) -> Self {
+            // 12 bits: one Newton step here, one more in `rsqrt`, to reach AVX-512's accuracy.
+            let y = _mm256_rsqrt_ps(a.0);
+            let ay2 = _mm256_mul_ps(_mm256_mul_ps(a.0, y), y);
+            Avx2(_mm256_mul_ps(
+                y,
+                _mm256_fmadd_ps(_mm256_set1_ps(-0.5), ay2, _mm256_set1_ps(1.5)),
+            ))
+        }
+        #[inline(always)]
+        unsafe fn round(a: Self) -> Self {
+            Avx2(_mm256_round_ps::<
+                { _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC },
+            >(a.0))
+        }
+        #[inline(always)]
+        unsafe fn pow2i(k: Self) -> Self {
+            let i = _mm256_add_epi32(_mm256_cvtps_epi32(k.0), _mm256_set1_epi32(127));
+            Avx2(_mm256_castsi256_ps(_mm256_slli_epi32::<23>(i)))
         }
     }
 }

@@ -1,6 +1,6 @@
 //! Throughput of the f64 SIMD kernel in distinct pairs N(N−1)/2 per second.
 //!
-//! `cargo run --release --example simd64_bench -- [N …]` (default N = 16384 32768). Each
+//! `cargo run --release --example kernel_bench -- [N …]` (default N = 16384 32768). Each
 //! case takes the best of a few runs after one warm-up; ISAs this CPU lacks are skipped.
 //! `--ref` also times the f64 reference (at the smallest N only); `--only v3:7:avx512`
 //! (any prefix of kind:α:isa) runs just the matching cases; `--runs K` times each case K
@@ -11,8 +11,8 @@
 //! give with the cores to itself (the two agree on an idle machine).
 
 use std::time::Instant;
-use unisphere::backend::reference::Reference;
-use unisphere::backend::simd64::{energy_grad, Isa64};
+use unisphere::backend::kernel::{allpairs_f64::energy_grad, Isa};
+use unisphere::backend::reference::CpuF64Scalar;
 use unisphere::backend::Backend;
 use unisphere::generate;
 use unisphere::potential::{Kind, Potential};
@@ -86,7 +86,7 @@ fn main() {
         let mut g = vec![0.0; x.len()];
         for (kind, alpha) in cases {
             let pot = Potential::new(kind, Some(alpha), None, n).unwrap();
-            for isa in [Isa64::Avx512, Isa64::Avx2, Isa64::Portable] {
+            for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
                 let case = format!("{kind}:{alpha}:{}", isa.name());
                 if only.as_ref().is_some_and(|o| !case.starts_with(o.as_str())) {
                     continue;
@@ -98,14 +98,14 @@ fn main() {
                     );
                     continue;
                 }
-                let runs = if isa == Isa64::Portable { 1 } else { runs };
+                let runs = if isa == Isa::Portable { 1 } else { runs };
                 let t = best_of(runs, || {
                     std::hint::black_box(energy_grad(&pot, isa, &x, &mut g));
                 });
                 row(n, kind, alpha, isa.name(), t);
             }
             if with_ref && n == ns[0] {
-                let mut r = Reference::new(pot);
+                let mut r = CpuF64Scalar::new(pot);
                 let t = best_of(1, || {
                     r.energy_grad(&x, &mut g).unwrap();
                 });
