@@ -188,6 +188,11 @@ pub enum GpuError {
     Lost(String),
     #[error("reading GPU memory failed: {0}")]
     Readback(String),
+    #[error(
+        "this build of unisphere has no GPU backends (built without the `gpu` feature); use a \
+         CPU backend, or rebuild with the `gpu` feature"
+    )]
+    NotBuilt,
 }
 
 /// Invalid input to the Hessian and its eigensolver.

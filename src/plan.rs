@@ -12,7 +12,9 @@
 
 use crate::backend::cutoff::{self, Bound, CutoffBackend, Mode, Resolved};
 use crate::backend::farfield::{self, FarField, FarFieldError, Sampled, MIN_TOL};
-use crate::backend::gpu::{self, GpuBackend, GpuCutoff, GpuOptions};
+use crate::backend::gpu::{self, GpuOptions};
+#[cfg(feature = "gpu")]
+use crate::backend::gpu::{GpuBackend, GpuCutoff};
 use crate::backend::{self, Backend, BackendKind};
 use crate::error::{PlanError, Result};
 use crate::measure::{self, energy::energy_and_min_distance};
@@ -136,8 +138,9 @@ impl Plan {
 
     /// The all-pairs backend for N points: `auto` is a hardware GPU when there is one (or
     /// the adapter named), else cpu-f64-simd; a GPU's buffer limit is checked against N.
+    #[cfg(feature = "gpu")]
     fn all_pairs_backend(&self, pot: Potential, n: usize) -> Result<Box<dyn Backend>> {
-        let on_gpu = |a: &wgpu::Adapter| -> Result<Box<dyn Backend>> {
+        let on_gpu = |a: &gpu::Adapter| -> Result<Box<dyn Backend>> {
             let g = GpuBackend::on(pot, a, &self.gpu)?;
             g.check_fits(n)?;
             Ok(Box::new(g))
@@ -153,6 +156,12 @@ impl Plan {
             },
             kind => backend::make_with(kind, pot, &self.gpu),
         }
+    }
+
+    /// Without the GPU backends, [`backend::make_with`]'s choice (`auto` is cpu-f64-simd).
+    #[cfg(not(feature = "gpu"))]
+    fn all_pairs_backend(&self, pot: Potential, _n: usize) -> Result<Box<dyn Backend>> {
+        backend::make_with(self.backend, pot, &self.gpu)
     }
 }
 
@@ -261,10 +270,18 @@ impl Plan {
             Sum::Cutoff {
                 rc_r0, gpu: true, ..
             } => {
-                let a = gpu::pick_adapter(&self.gpu, false)?;
-                let g = GpuCutoff::with_rc_units(pot, rc_r0, &a, &self.gpu)?;
-                g.check_fits(n)?;
-                Inner::GpuCutoff(g)
+                #[cfg(feature = "gpu")]
+                {
+                    let a = gpu::pick_adapter(&self.gpu, false)?;
+                    let g = GpuCutoff::with_rc_units(pot, rc_r0, &a, &self.gpu)?;
+                    g.check_fits(n)?;
+                    Inner::GpuCutoff(g)
+                }
+                #[cfg(not(feature = "gpu"))]
+                {
+                    let _ = rc_r0;
+                    return Err(gpu::not_built());
+                }
             }
             Sum::FarField { tol, .. } => Inner::FarField(FarField::new(pot, tol)?),
         };
@@ -286,6 +303,7 @@ pub struct Evaluator {
 enum Inner {
     AllPairs(Box<dyn Backend>),
     Cutoff(CutoffBackend),
+    #[cfg(feature = "gpu")]
     GpuCutoff(GpuCutoff),
     FarField(FarField),
 }
@@ -296,6 +314,7 @@ impl Evaluator {
         match &mut self.inner {
             Inner::AllPairs(b) => b.as_mut(),
             Inner::Cutoff(c) => c,
+            #[cfg(feature = "gpu")]
             Inner::GpuCutoff(g) => g,
             Inner::FarField(f) => f,
         }
@@ -306,6 +325,7 @@ impl Evaluator {
         match &self.inner {
             Inner::AllPairs(b) => b.name(),
             Inner::Cutoff(c) => c.name(),
+            #[cfg(feature = "gpu")]
             Inner::GpuCutoff(g) => g.name(),
             Inner::FarField(f) => f.name(),
         }
@@ -316,6 +336,7 @@ impl Evaluator {
         match self.inner {
             Inner::AllPairs(b) => b,
             Inner::Cutoff(c) => Box::new(c),
+            #[cfg(feature = "gpu")]
             Inner::GpuCutoff(g) => Box::new(g),
             Inner::FarField(f) => Box::new(f),
         }
@@ -327,6 +348,7 @@ impl Evaluator {
     pub fn cutoff_stats(&self) -> Option<(f64, usize)> {
         match &self.inner {
             Inner::Cutoff(c) => Some((c.list().neighbours(), c.list().builds())),
+            #[cfg(feature = "gpu")]
             Inner::GpuCutoff(g) => Some((g.neighbours(), g.sorts())),
             _ => None,
         }

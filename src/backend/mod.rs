@@ -20,6 +20,10 @@ pub mod cpu_f64_simd;
 pub mod cutoff;
 pub mod engine;
 pub mod farfield;
+#[cfg(feature = "gpu")]
+pub mod gpu;
+#[cfg(not(feature = "gpu"))]
+#[path = "gpu_absent.rs"]
 pub mod gpu;
 pub mod kernel;
 pub mod neighbours;
@@ -123,6 +127,7 @@ pub fn make_with(
     gpu_opts: &gpu::GpuOptions,
 ) -> Result<Box<dyn Backend>> {
     Ok(match kind {
+        #[cfg(feature = "gpu")]
         BackendKind::Auto if gpu_opts.adapter.is_some() => {
             Box::new(gpu::GpuBackend::new(pot, gpu_opts)?)
         }
@@ -131,13 +136,22 @@ pub fn make_with(
         // evaluation costs ~2 f32 ones, and the f32 phase's last steps are wasted at its
         // floor), and f32 rounding breaks the symmetry of symmetric starts (LP: R ≈ 1e-7
         // instead of 1e-11) or tips GD into another basin (PCS). BENCHMARKS.md has numbers.
+        #[cfg(feature = "gpu")]
         BackendKind::Auto => match gpu::pick_adapter(gpu_opts, true) {
             Ok(a) => Box::new(gpu::GpuBackend::on(pot, &a, gpu_opts)?),
             Err(_) => Box::new(cpu_f64_simd::CpuF64Simd::new(pot)),
         },
+        // Without the GPU backends: an adapter asked for by name is an error, else f64 SIMD.
+        #[cfg(not(feature = "gpu"))]
+        BackendKind::Auto if gpu_opts.adapter.is_some() => return Err(gpu::not_built()),
+        #[cfg(not(feature = "gpu"))]
+        BackendKind::Auto => Box::new(cpu_f64_simd::CpuF64Simd::new(pot)),
         BackendKind::Cpu => Box::new(cpu_f32::CpuF32::new(pot)),
         BackendKind::Reference => Box::new(reference::CpuF64Scalar::new(pot)),
         BackendKind::CpuF64Simd => Box::new(cpu_f64_simd::CpuF64Simd::new(pot)),
+        #[cfg(feature = "gpu")]
         BackendKind::Gpu => Box::new(gpu::GpuBackend::new(pot, gpu_opts)?),
+        #[cfg(not(feature = "gpu"))]
+        BackendKind::Gpu => return Err(gpu::not_built()),
     })
 }

@@ -14,6 +14,8 @@ use crate::sphere::split_f32;
 pub use allpairs::{DeviceGd, GpuBackend, StepParams};
 pub use context::{list_adapters, pick_adapter, AdapterReport, Gpu, GpuOptions, Transfers};
 pub use cutoff::GpuCutoff;
+/// The adapter type `pick_adapter` returns (wgpu's).
+pub use wgpu::Adapter;
 
 /// Points as double-f32 vec4s: hi = f32(x), lo = f32(x − hi).
 fn split(x: &[f64]) -> (Vec<[f32; 4]>, Vec<[f32; 4]>) {
