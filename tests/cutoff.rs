@@ -17,6 +17,7 @@ use unisphere::measure::energy::energy_and_min_distance;
 use unisphere::optimize::{optimize, Options, StopReason};
 use unisphere::potential::{Cutoff, Kind, Potential};
 use unisphere::sphere::{mean_norm, project_tangent};
+use unisphere::stop::StopFlag;
 use unisphere::sum::NeumaierSum;
 use unisphere::PointSet;
 
@@ -224,8 +225,16 @@ fn cluster_kernel_equals_brute_force_on_every_isa() {
                 for (list, skin) in [(&l, "skin 0.3 r0"), (&l0, "no skin")] {
                     let mut g = vec![0.0; x.len()];
                     let cut = Cutoff::new(rc);
-                    let parts =
-                        clusters_f64::cutoff_cluster_energies(&pot, isa, cut, list, &x, &mut g);
+                    let parts = clusters_f64::cutoff_cluster_energies(
+                        &pot,
+                        isa,
+                        cut,
+                        list,
+                        &x,
+                        &mut g,
+                        &StopFlag::never(),
+                    )
+                    .unwrap();
                     let e = parts.iter().copied().sum::<NeumaierSum>().value();
                     let what = format!("{kind:?} α {alpha}, N {n}, {}, {skin}", isa.name());
                     assert!(
@@ -631,7 +640,16 @@ fn cluster_kernel_on_tiny_sets_and_huge_cutoffs() {
             l.build(&x);
             let mut g = vec![0.0; x.len()];
             let (cut, isa) = (Cutoff::new(rc), Isa::detect());
-            let e = clusters_f64::cutoff_energy_grad(&pot, isa, cut, &l, &x, &mut g);
+            let e = clusters_f64::cutoff_energy_grad(
+                &pot,
+                isa,
+                cut,
+                &l,
+                &x,
+                &mut g,
+                &StopFlag::never(),
+            )
+            .unwrap();
             let what = format!("N {n}, rc {rc}");
             assert!(
                 (e - e_bf).abs() <= 1e-13 * e_bf.abs(),

@@ -1,7 +1,7 @@
 //! Cluster pair lists, after GROMACS' nbnxm: the points in surface Hilbert order are cut
 //! into clusters of [`CLUSTER`] consecutive points, and each cluster I lists the clusters
 //! J ≥ I that held a point within rc + skin of one of I's at the last build. The SIMD
-//! kernel ([`super::clusters_f64::cutoff_energy_grad`]) then evaluates I × J blocks with
+//! kernel ([`super::kernel::clusters_f64::cutoff_energy_grad`]) then evaluates I × J blocks with
 //! contiguous vector loads instead of one gather per pair, and the lists hold one entry per
 //! cluster pair (1/64 of a pair list's entries at best; `bytes` says what they hold).
 //!

@@ -96,13 +96,15 @@ impl CutoffBackend {
     /// where some point moved past the skin.
     pub fn truncated(&mut self, x: &[f64], grad: &mut [f64]) -> f64 {
         self.list.update(x);
-        clusters_f64::cutoff_energy_grad(&self.pot, self.isa, self.cut, &self.list, x, grad)
+        let never = StopFlag::never();
+        clusters_f64::cutoff_energy_grad(&self.pot, self.isa, self.cut, &self.list, x, grad, &never)
+            .expect("never stopped")
     }
 
     /// As [`CutoffBackend::truncated`], polling the stop flag: None once it is set.
     fn truncated_stoppable(&mut self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
         self.list.update(x);
-        clusters_f64::cutoff_energy_grad_stoppable(
+        clusters_f64::cutoff_energy_grad(
             &self.pot, self.isa, self.cut, &self.list, x, grad, &self.stop,
         )
     }
@@ -134,16 +136,9 @@ fn eval_clusters(
     if stop.is_set() {
         return Err(crate::error::Error::Interrupted);
     }
-    let mut parts = clusters_f64::cutoff_cluster_energies_stoppable(
-        pot,
-        Isa::detect(),
-        cut,
-        &list,
-        x,
-        grad,
-        stop,
-    )
-    .ok_or(crate::error::Error::Interrupted)?;
+    let mut parts =
+        clusters_f64::cutoff_cluster_energies(pot, Isa::detect(), cut, &list, x, grad, stop)
+            .ok_or(crate::error::Error::Interrupted)?;
     let (te, tr) = cut.tail_integrals(pot);
     let nf = n as f64;
     let radial = 0.5 * (nf - 1.0) * tr;

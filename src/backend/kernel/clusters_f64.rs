@@ -173,29 +173,8 @@ const CUT_PARTS: usize = 16;
 /// E_c = Σ_{i<j} V(r_ij)·S(r_ij) over the cluster pairs of `list` (built for `x`, within its
 /// skin) and its gradient (3N, written to `grad`), all in f64. The parts are fixed by N and
 /// summed in order: the bits do not depend on the thread count.
+/// Polls `stop` every few dozen clusters: None (and `grad` incomplete) once it is set.
 pub fn cutoff_energy_grad(
-    pot: &Potential,
-    isa: Isa,
-    cut: Cutoff,
-    list: &ClusterList,
-    x: &[f64],
-    grad: &mut [f64],
-) -> f64 {
-    cutoff_energy_grad_stoppable(
-        pot,
-        isa,
-        cut,
-        list,
-        x,
-        grad,
-        &crate::stop::StopFlag::never(),
-    )
-    .expect("never stopped")
-}
-
-/// As [`cutoff_energy_grad`], polling `stop` every few dozen clusters: None (and `grad`
-/// incomplete) once it is set.
-pub fn cutoff_energy_grad_stoppable(
     pot: &Potential,
     isa: Isa,
     cut: Cutoff,
@@ -204,7 +183,7 @@ pub fn cutoff_energy_grad_stoppable(
     grad: &mut [f64],
     stop: &crate::stop::StopFlag,
 ) -> Option<f64> {
-    let e = cutoff_cluster_energies_stoppable(pot, isa, cut, list, x, grad, stop)?;
+    let e = cutoff_cluster_energies(pot, isa, cut, list, x, grad, stop)?;
     Some(e.iter().copied().sum::<NeumaierSum>().value())
 }
 
@@ -213,30 +192,10 @@ pub fn cutoff_energy_grad_stoppable(
 const POLL_CLUSTERS: usize = 64;
 
 /// As [`cutoff_energy_grad`], returning the energy of each cluster's pairs (cluster I holds
-/// the pairs of its points with the points of clusters J ≥ I; they sum to E_c).
+/// the pairs of its points with the points of clusters J ≥ I; they sum to E_c). Polls
+/// `stop` every [`POLL_CLUSTERS`] clusters (the clusters of a part still run in order: the
+/// bits do not change): None once it is set.
 pub fn cutoff_cluster_energies(
-    pot: &Potential,
-    isa: Isa,
-    cut: Cutoff,
-    list: &ClusterList,
-    x: &[f64],
-    grad: &mut [f64],
-) -> Vec<f64> {
-    cutoff_cluster_energies_stoppable(
-        pot,
-        isa,
-        cut,
-        list,
-        x,
-        grad,
-        &crate::stop::StopFlag::never(),
-    )
-    .expect("never stopped")
-}
-
-/// As [`cutoff_cluster_energies`], polling `stop` every [`POLL_CLUSTERS`] clusters (the
-/// clusters of a part still run in order: the bits do not change).
-pub(crate) fn cutoff_cluster_energies_stoppable(
     pot: &Potential,
     isa: Isa,
     cut: Cutoff,
