@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use glam::DVec3;
 use unisphere::measure::voronoi::voronoi;
 use unisphere::potential::{Kind, Potential};
-use unisphere::report::plot::{neighbour_colour, rasterise_hemisphere};
+use unisphere::report::plot::{neighbour_colour, png, rasterise_hemisphere};
 use unisphere::{generate, view, PointSet};
 
 /// The view the page opens with (that of `plot voronoi`).

@@ -12,14 +12,14 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use glam::DVec3;
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, VPos};
 use rayon::prelude::*;
+use unisphere_plot::font::{self, Anchor};
+use unisphere_plot::plotters::coord::Shift;
+use unisphere_plot::plotters::prelude::*;
+use unisphere_plot::plotters::style::text_anchor::{HPos, VPos};
+use unisphere_plot::{check_folder, draw_err, encode_png, png, Format, PlotError};
 
-use super::draw::draw_err;
-use super::font::{self, Anchor};
-use super::{check_folder, encode_png, write_bytes, Format, PlotError};
+use super::write_bytes;
 
 /// Outside the disc.
 const NONE: u32 = u32::MAX;

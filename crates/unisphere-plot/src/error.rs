@@ -1,4 +1,4 @@
-//! The plotting layer's errors, in the library's words; the CLI adds flag names.
+//! The figure engine's errors, in the library's words; the CLI adds flag names.
 
 use std::path::PathBuf;
 
@@ -22,7 +22,7 @@ pub enum PlotError {
     /// (e.g. `panel 2 "STD vs N", series "V3"`), `message` what is wrong and how to fix it.
     #[error("{place}: {message}")]
     Input { place: String, message: String },
-    /// A sweep table's column asked for that it does not have.
+    /// A data table's column asked for that it does not have (the library's sweep tables).
     #[error("no column {column:?}; the columns are {columns}")]
     NoColumn { column: String, columns: String },
     /// The embedded font failed to load (a broken build, not bad input).
@@ -34,7 +34,16 @@ pub enum PlotError {
 }
 
 impl PlotError {
-    pub(crate) fn input(place: impl Into<String>, message: impl Into<String>) -> Self {
+    /// A [`PlotError::Write`] of `path`.
+    pub fn write(path: &std::path::Path, source: std::io::Error) -> Self {
+        PlotError::Write {
+            path: path.into(),
+            source,
+        }
+    }
+
+    /// A [`PlotError::Input`] at `place`.
+    pub fn input(place: impl Into<String>, message: impl Into<String>) -> Self {
         PlotError::Input {
             place: place.into(),
             message: message.into(),

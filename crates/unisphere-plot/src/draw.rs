@@ -16,9 +16,8 @@ use super::{Bars, ColourBar, Corner, Figure, Layer, Mark, Panel, PlotError, Scal
 type Area<DB> = DrawingArea<DB, Shift>;
 type Px = (f64, f64);
 
-pub(super) fn draw_err<E: std::error::Error + Send + Sync>(
-    e: DrawingAreaErrorKind<E>,
-) -> PlotError {
+/// A canvas failure as a [`PlotError::Draw`].
+pub fn draw_err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 

@@ -1,5 +1,6 @@
 //! Text: one font, compiled into the crate, so figures render the same on a fresh machine
-//! (no fontconfig, no system fonts).
+//! (no fontconfig, no system fonts). Public for renderers built on this crate's canvas (the
+//! library's Voronoi sphere): [`ensure`], [`draw`] and [`Anchor`].
 //!
 //! PNG text is rasterised here with ab_glyph (exact advances, kerning and side bearings;
 //! plotters' own ab_glyph path drops the side bearings and spaces letters unevenly). SVG
@@ -19,7 +20,7 @@ use super::PlotError;
 
 /// DejaVu Sans (Bitstream Vera licence, `assets/fonts/LICENSE-DejaVu.txt`): it covers the
 /// Greek letters, ℓ, ×, √, sub- and superscripts and the minus sign the figures use.
-static DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+static DEJAVU_SANS: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
 /// The family the SVG names.
 const FAMILY: &str = "sans-serif";
@@ -34,7 +35,7 @@ fn font() -> Result<&'static FontRef<'static>, PlotError> {
 }
 
 /// Loads the embedded font (once); a failure is a broken build, reported, not a panic.
-pub(super) fn ensure() -> Result<(), PlotError> {
+pub fn ensure() -> Result<(), PlotError> {
     font().map(|_| ())
 }
 
@@ -65,7 +66,7 @@ pub(super) fn width(text: &str, size: f64) -> f64 {
 
 /// How a label sits on its anchor point.
 #[derive(Clone, Copy)]
-pub(super) struct Anchor {
+pub struct Anchor {
     pub h: HPos,
     pub v: VPos,
     /// Reads upwards (a y-axis label).
@@ -81,7 +82,7 @@ impl Anchor {
 /// Draws `text` with its anchor at `pos` (pixels of `area`): rasterised for a bitmap
 /// (`raster`), as an SVG `<text>` element otherwise.
 #[allow(clippy::too_many_arguments)]
-pub(super) fn draw<DB: DrawingBackend>(
+pub fn draw<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     raster: bool,
     text: &str,

@@ -1,23 +1,20 @@
 //! One figure of each kind the paper needs, from synthetic data, as PNG and SVG:
 //!
-//! `cargo run --release --example plot_gallery -- DIR`
+//! `cargo run --release -p unisphere-plot --example plot_gallery -- DIR`
 //!
 //! (a) distance histograms before/after GD; (b) stacked histograms by pair type; (c) the
 //! distance, scalar-product and angle laws of random points; (d) S(ℓ) with an inset and
 //! the cap variance; (e) a 4-panel grid vs N; (f) error bars and fitted curves; (g)
-//! reference lines; (h) Voronoi spheres (random points, and LP(10, 0) with 12 pentagons).
-//! The numbers are made up to look like the paper's; only the drawing is real.
+//! reference lines. The numbers are made up to look like the paper's; only the drawing is
+//! real. (h), the Voronoi spheres, needs the library: its example `voronoi_gallery`.
 
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
 
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use unisphere::report::plot::{
-    render, voronoi_sphere, Bars, Corner, Figure, Inset, Layer, Mark, Panel, Scale, Series,
-};
+use unisphere_plot::{render_with, Bars, Corner, Figure, Inset, Layer, Mark, Panel, Scale, Series};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let dir = PathBuf::from(
@@ -38,11 +35,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, fig) in &figures {
         for ext in ["png", "svg"] {
             let path = dir.join(format!("{name}.{ext}"));
-            render(fig, &path)?;
+            render_with(fig, &path, |p, bytes| std::fs::write(p, bytes))?;
             println!("{}", path.display());
         }
     }
-    spheres(&dir)?;
     Ok(())
 }
 
@@ -537,31 +533,4 @@ fn stability(rng: &mut ChaCha8Rng) -> Figure {
         "(g) stability under noise σ = 0.05 r₀ (V3, α = 7)",
         vec![std_p, ratio_p],
     )
-}
-
-/// (h) Voronoi spheres: 1000 random points (many defects) and LP(10, 0) (12 pentagons).
-fn spheres(dir: &Path) -> Result<(), Box<dyn std::error::Error>> {
-    let random = unisphere::generate::random(1000, 7)?.points;
-    let lp = unisphere::generate::lp(10, 0)?.points;
-    let view = DVec3::new(0.3, -1.0, 0.45);
-    for (name, pts, title) in [
-        ("h_voronoi_random", &random, "1000 random points"),
-        ("h_voronoi_lp", &lp, "LP(10, 0), N = 1002"),
-    ] {
-        let v = unisphere::measure::voronoi::voronoi(pts)?;
-        for ext in ["png", "svg"] {
-            let path = dir.join(format!("{name}.{ext}"));
-            let t = Instant::now();
-            voronoi_sphere(pts, &v.degree, view, title, &path)?;
-            println!("{} ({:.2} s)", path.display(), t.elapsed().as_secs_f64());
-        }
-    }
-    // The timing the brief asks for: N = 10⁴.
-    let big = unisphere::generate::random(10_000, 8)?.points;
-    let v = unisphere::measure::voronoi::voronoi(&big)?;
-    let path = dir.join("h_voronoi_random_10k.png");
-    let t = Instant::now();
-    voronoi_sphere(&big, &v.degree, view, "10 000 random points", &path)?;
-    println!("{} ({:.2} s)", path.display(), t.elapsed().as_secs_f64());
-    Ok(())
 }
