@@ -1,7 +1,7 @@
 //! The colours every picture shares, figures (`plot`) and the HTML viewer (`view`) alike:
 //! the neighbour-count palette of the Voronoi cells, and the one continuous colour map
 //! (viridis, perceptually uniform and colour-blind safe) of the colour bars and the viewer's
-//! energy and spacing colours. Outside the `plot` feature, so the viewer needs no plotters.
+//! energy and spacing colours. Below the figure engine, so the viewer needs no plotters.
 
 /// Viridis at eleven evenly spaced stops (matplotlib's values, rounded to 8 bits).
 const STOPS: [[u8; 3]; 11] = [
@@ -28,6 +28,22 @@ pub fn colour_map(t: f64) -> [u8; 3] {
     std::array::from_fn(|c| (a[c] as f64 + f * (b[c] as f64 - a[c] as f64)).round() as u8)
 }
 
+/// The fill of a cell with `k` neighbours: hexagons calm, each defect kind its own colour.
+pub fn neighbour_colour(k: usize) -> [u8; 3] {
+    match k {
+        6 => [218, 226, 236],
+        5 => [214, 39, 40],
+        7 => [31, 119, 180],
+        4 => [255, 165, 0],
+        8 => [44, 160, 44],
+        3 => [140, 86, 75],
+        9 => [148, 103, 189],
+        10 => [227, 119, 194],
+        11 => [188, 189, 34],
+        _ => [23, 190, 207],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,21 +61,5 @@ mod tests {
             assert!(l > last, "luminance must grow along the map (t = {k}/100)");
             last = l;
         }
-    }
-}
-
-/// The fill of a cell with `k` neighbours: hexagons calm, each defect kind its own colour.
-pub fn neighbour_colour(k: usize) -> [u8; 3] {
-    match k {
-        6 => [218, 226, 236],
-        5 => [214, 39, 40],
-        7 => [31, 119, 180],
-        4 => [255, 165, 0],
-        8 => [44, 160, 44],
-        3 => [140, 86, 75],
-        9 => [148, 103, 189],
-        10 => [227, 119, 194],
-        11 => [188, 189, 34],
-        _ => [23, 190, 207],
     }
 }
