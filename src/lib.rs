@@ -21,7 +21,7 @@
 
 //!
 //! The crate is layered; an arrow only points down (ARCHITECTURE.md draws it):
-//! `points`, `potential`, `sum`, `sphere`, `error` → `generate`, `backend` → `optimize`,
+//! `points`, `potential`, `sum`, `sphere`, `grid`, `error` → `generate`, `backend` → `optimize`,
 //! `measure` → `plan` → `report`. The command line (`src/cli`, behind the default `cli`
 //! feature) sits on top; the library prints nothing, reads no environment variable and
 //! returns typed [`Error`]s.
@@ -30,6 +30,7 @@ pub mod backend;
 pub mod error;
 pub mod experiments;
 pub mod generate;
+pub mod grid;
 pub mod limits;
 pub mod measure;
 pub mod optimize;

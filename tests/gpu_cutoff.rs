@@ -10,8 +10,8 @@ use rand_chacha::ChaCha8Rng;
 use unisphere::backend::cutoff::CutoffBackend;
 use unisphere::backend::gpu::cutoff::{self as gc, GpuCutoff};
 use unisphere::backend::gpu::GpuOptions;
-use unisphere::backend::neighbours::CellGrid;
 use unisphere::backend::{Backend, Precision};
+use unisphere::grid::CellGrid;
 use unisphere::potential::{Cutoff, Kind, Potential};
 use unisphere::{generate, PointSet};
 
@@ -107,7 +107,7 @@ fn compare_rows(set: &PointSet, pot: Potential, rc_r0: f64) -> RowErrors {
         energy: ((e - e_ref) / e_ref).abs(),
     };
     for p in 0..n {
-        let i = grid.order[p] as usize;
+        let i = grid.order()[p] as usize;
         let mut terms = 0.0;
         grid.for_each_near(p, |_, d2| {
             if d2 < rc * rc {

@@ -9,7 +9,8 @@
 //! [`ClusterList::efficiency`] measures them. A list stays valid while no point has moved
 //! more than skin/2 since the build ([`super::neighbours::moved_past`]).
 
-use super::neighbours::{moved_past, CellGrid};
+use super::neighbours::moved_past;
+use crate::grid::CellGrid;
 use rayon::prelude::*;
 
 /// Points per cluster: one AVX-512 vector of f64.
@@ -179,8 +180,8 @@ impl ClusterList {
             .into_par_iter()
             .map(|c| {
                 let mut out = vec![c as u32];
-                grid.for_each_near(grid.rank[c] as usize, |q, d2| {
-                    let j = grid.order[q] as usize;
+                grid.for_each_near(grid.rank()[c] as usize, |q, d2| {
+                    let j = grid.order()[q] as usize;
                     if j > c && d2 < c2 && near(c, j) {
                         out.push(j as u32);
                     }

@@ -10,8 +10,9 @@
 //! | `gpu-cutoff` | [`gpu::cutoff`] (`cells.wgsl`) | f32 | pairs within rc + tail, finished on `cpu-f64-cutoff` |
 //! | `cpu-f64-fmm` | [`farfield`] | f64 (near field on SIMD lanes) | fast multipole sum at a tolerance, long range |
 //!
-//! [`neighbours`] holds the cell grid the cutoff paths sort points into; [`engine`] the
-//! gradient-descent engine trait a backend may keep its points on the device with.
+//! [`neighbours`] holds the Verlet lists' staleness test and the closest pair (the cutoff
+//! paths sort points into the crate's spatial index, [`crate::grid::CellGrid`]); [`engine`]
+//! the gradient-descent engine trait a backend may keep its points on the device with.
 
 pub mod clusters;
 pub mod cpu;

@@ -1,13 +1,13 @@
-//! Pair distances: the exact k smallest (cell-grid neighbour search, no N² memory), the
-//! first peak of g(r) and the separation ratio R, and all-pairs histograms.
+//! Pair distances: the exact k smallest (the spatial index's pairs within a radius, no N²
+//! memory), the first peak of g(r) and the separation ratio R, and all-pairs histograms.
 
+use crate::grid::CellGrid;
 use crate::sum::NeumaierSum;
 use glam::DVec3;
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// The `m` smallest unordered pair distances, sorted, with their pairs (i < j). Exact: all
-/// pairs within a radius ρ are collected from a 3D cell grid of side ρ, and ρ grows until
+/// pairs within a radius ρ are collected from the cell grid of side ≥ ρ, and ρ grows until
 /// at least `m` pairs fall within it.
 pub fn smallest_pairs(pts: &[DVec3], m: usize) -> Vec<(f64, u32, u32)> {
     let n = pts.len();
@@ -45,58 +45,13 @@ fn all_pairs(pts: &[DVec3]) -> Vec<(f64, u32, u32)> {
         .collect()
 }
 
-/// Every unordered pair closer than `rho` (a chord length).
+/// Every unordered pair closer than `rho` (a chord length), as (distance, i, j) with
+/// i < j, ordered by (i, j); from the spatial index ([`crate::grid::CellGrid`]) of cells of
+/// side ≥ `rho`.
 pub fn pairs_within(pts: &[DVec3], rho: f64) -> Vec<(f64, u32, u32)> {
-    let cells = (2.0 / rho).ceil().max(1.0) as i64;
-    let cell = |p: DVec3| -> [i64; 3] {
-        [p.x, p.y, p.z].map(|c| (((c + 1.0) / rho).floor() as i64).clamp(0, cells - 1))
-    };
-    let key = |c: [i64; 3]| ((c[0] * (cells + 2) + c[1]) * (cells + 2) + c[2]) as u64;
-    let mut order: Vec<(u64, u32)> = pts
-        .iter()
-        .enumerate()
-        .map(|(i, &p)| (key(cell(p)), i as u32))
-        .collect();
-    order.par_sort_unstable();
-    let mut ranges: HashMap<u64, (usize, usize)> = HashMap::new();
-    let mut s = 0;
-    while s < order.len() {
-        let mut e = s;
-        while e < order.len() && order[e].0 == order[s].0 {
-            e += 1;
-        }
-        ranges.insert(order[s].0, (s, e));
-        s = e;
-    }
-    let r2 = rho * rho;
-    (0..pts.len())
-        .into_par_iter()
-        .flat_map_iter(|i| {
-            let c = cell(pts[i]);
-            let mut out = Vec::new();
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        let nc = [c[0] + dx, c[1] + dy, c[2] + dz];
-                        if nc.iter().any(|&v| v < 0 || v >= cells) {
-                            continue;
-                        }
-                        if let Some(&(s, e)) = ranges.get(&key(nc)) {
-                            for &(_, j) in &order[s..e] {
-                                if (j as usize) > i {
-                                    let d2 = pts[i].distance_squared(pts[j as usize]);
-                                    if d2 < r2 {
-                                        out.push((d2.sqrt(), i as u32, j));
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-            out.into_iter()
-        })
-        .collect()
+    let mut pairs = CellGrid::of_points(pts, rho).pairs_within(rho);
+    pairs.par_iter_mut().for_each(|p| p.0 = p.0.sqrt());
+    pairs
 }
 
 #[derive(Clone, Debug, serde::Serialize)]

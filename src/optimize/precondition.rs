@@ -7,7 +7,7 @@
 //! who use an exact solve; a fixed polynomial is a linear, symmetric, positive operator, as
 //! a quasi-Newton H₀ must be, and needs no factorization).
 
-use crate::backend::neighbours::CellGrid;
+use crate::grid::CellGrid;
 use rayon::prelude::*;
 
 /// From this N on L-BFGS is preconditioned. Measured (LP(m,m), V3 α = 7, steps with/without):
@@ -47,9 +47,9 @@ impl Laplacian {
             .into_par_iter()
             .map(|i| {
                 let mut v = Vec::with_capacity(8);
-                grid.for_each_near(grid.rank[i] as usize, |q, d2| {
+                grid.for_each_near(grid.rank()[i] as usize, |q, d2| {
                     if d2 < reach * reach {
-                        v.push(grid.order[q]);
+                        v.push(grid.order()[q]);
                     }
                 });
                 v.sort_unstable();

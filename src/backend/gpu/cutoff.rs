@@ -17,9 +17,9 @@
 use super::context::{self, AdapterReport, Gpu, GpuOptions, Transfers};
 use super::split;
 use crate::backend::cutoff::{CutoffBackend, DEFAULT_SKIN};
-use crate::backend::neighbours::CellGrid;
 use crate::backend::{Backend, Precision};
 use crate::error::{CutoffError, GpuError, Result};
+use crate::grid::CellGrid;
 use crate::potential::{Cutoff, Potential, Scaled};
 use crate::sum::NeumaierSum;
 use bytemuck::{Pod, Zeroable};
@@ -28,6 +28,10 @@ use rayon::prelude::*;
 /// Candidates one dispatch takes per row: bounds the inner loop of cells.wgsl well below
 /// lavapipe's ~65 535 iterations per loop statement and invocation.
 pub const WINDOW: u32 = 16384;
+
+/// Cells per axis at most: the dense table of cell starts cells.wgsl reads holds m³ + 1
+/// entries (160³ u32, 16 MiB); cells are then larger than rc, which stays correct.
+const MAX_CELLS: usize = 160;
 /// Workgroups per dispatch dimension (WebGPU's limit).
 const MAX_GROUPS_X: u32 = 65535;
 
@@ -97,13 +101,13 @@ impl CellOrder {
     /// Sorts the points `x` (flat, 3N, on or near the unit sphere) into [`CellGrid`]'s cubic
     /// cells of side ≥ `rc` over [−1, 1]³.
     pub fn new(x: &[f64], rc: f64) -> CellOrder {
-        let grid = CellGrid::new(x, rc);
-        let cell: Vec<u32> = (0..grid.order.len())
+        let grid = CellGrid::with_max_cells(x, rc, MAX_CELLS);
+        let cell: Vec<u32> = (0..grid.len())
             .into_par_iter()
-            .map(|p| grid.cell_at(p))
+            .map(|p| grid.cell_at(p) as u32)
             .collect();
-        let (m32, start) = (grid.cells_per_axis() as u32, grid.starts().to_vec());
-        let order = grid.order;
+        let (m32, start) = (grid.cells_per_axis() as u32, grid.dense_starts());
+        let order = grid.into_order();
         let mut o = CellOrder {
             m: m32,
             order,

@@ -3,9 +3,11 @@
 //!
 //! A pixel belongs to the cell of the point nearest (by chord) to the sphere point under it,
 //! which is exactly the spherical Voronoi cell, so no polygons are needed: only the points
-//! and their neighbour counts. A uniform cell grid over [−1, 1]³ finds the nearest point
-//! with a ring search that is exact, not approximate (see [`CellGrid::nearest`]).
+//! and their neighbour counts. The spatial index ([`CellGrid`], a uniform cell grid over
+//! [−1, 1]³) finds the nearest point with a ring search that is exact, not approximate
+//! (see [`CellGrid::nearest`]).
 
+use crate::grid::CellGrid;
 use crate::report::palette::neighbour_colour;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -87,102 +89,11 @@ fn basis(view: DVec3) -> (DVec3, DVec3, DVec3) {
     (v, right, up)
 }
 
-/// Points bucketed into a g × g × g grid of cubes of side h over [−1, 1]³.
-struct CellGrid<'a> {
-    points: &'a [DVec3],
-    g: usize,
-    h: f64,
-    start: Vec<u32>,
-    index: Vec<u32>,
-}
-
-impl<'a> CellGrid<'a> {
-    fn new(points: &'a [DVec3]) -> Self {
-        // About three points per occupied cube: the surface 4π holds N points, a cube of
-        // side h meets about h² of it.
-        let n = points.len().max(1) as f64;
-        let g =
-            ((2.0 / (4.0 * std::f64::consts::PI * 3.0 / n).sqrt()).ceil() as usize).clamp(1, 160);
-        let h = 2.0 / g as f64;
-        let mut grid = CellGrid {
-            points,
-            g,
-            h,
-            start: vec![0; g * g * g + 1],
-            index: vec![0; points.len()],
-        };
-        let keys: Vec<usize> = points.iter().map(|p| grid.key(grid.cell(*p))).collect();
-        for &k in &keys {
-            grid.start[k + 1] += 1;
-        }
-        for i in 0..g * g * g {
-            grid.start[i + 1] += grid.start[i];
-        }
-        let mut fill = grid.start.clone();
-        for (i, &k) in keys.iter().enumerate() {
-            grid.index[fill[k] as usize] = i as u32;
-            fill[k] += 1;
-        }
-        grid
-    }
-
-    fn coord(&self, v: f64) -> i64 {
-        (((v + 1.0) / self.h).floor() as i64).clamp(0, self.g as i64 - 1)
-    }
-
-    fn cell(&self, p: DVec3) -> [i64; 3] {
-        [self.coord(p.x), self.coord(p.y), self.coord(p.z)]
-    }
-
-    fn key(&self, [i, j, k]: [i64; 3]) -> usize {
-        (i as usize * self.g + j as usize) * self.g + k as usize
-    }
-
-    /// The nearest point to `q` (lowest index among equals). Exact: after the cubes within
-    /// Chebyshev distance k of q's cube are searched, every point closer than k·h to q has
-    /// been seen (a coordinate gap < k·h moves the cube index by ≤ k, clamping included),
-    /// so a best distance below k·h is final.
-    fn nearest(&self, q: DVec3) -> usize {
-        let c = self.cell(q);
-        let g = self.g as i64;
-        let mut best = (f64::INFINITY, u32::MAX);
-        for k in 0..=g {
-            // The shell of cubes at Chebyshev distance exactly k.
-            for i in (c[0] - k).max(0)..=(c[0] + k).min(g - 1) {
-                for j in (c[1] - k).max(0)..=(c[1] + k).min(g - 1) {
-                    let edge_ij = (i - c[0]).abs() == k || (j - c[1]).abs() == k;
-                    let mut visit = |l: i64| {
-                        let key = self.key([i, j, l]);
-                        for &p in
-                            &self.index[self.start[key] as usize..self.start[key + 1] as usize]
-                        {
-                            let d = (self.points[p as usize] - q).length_squared();
-                            if d < best.0 || (d == best.0 && p < best.1) {
-                                best = (d, p);
-                            }
-                        }
-                    };
-                    if edge_ij {
-                        for l in (c[2] - k).max(0)..=(c[2] + k).min(g - 1) {
-                            visit(l);
-                        }
-                    } else {
-                        // Inside the shell's i–j window only its two z faces are new.
-                        for l in [c[2] - k, c[2] + k] {
-                            if (0..g).contains(&l) {
-                                visit(l);
-                            }
-                        }
-                    }
-                }
-            }
-            let reach = k as f64 * self.h;
-            if k >= 1 && best.0 < reach * reach {
-                break;
-            }
-        }
-        best.1 as usize
-    }
+/// The points in the spatial index for the pixels' nearest-point search: about three points
+/// per occupied cube (the surface 4π holds N points, a cube of side h meets about h² of it).
+fn pixel_grid(points: &[DVec3]) -> CellGrid {
+    let n = points.len().max(1) as f64;
+    CellGrid::of_points(points, (4.0 * std::f64::consts::PI * 3.0 / n).sqrt())
 }
 
 fn check_points(points: &[DVec3], view: DVec3) -> Result<(), PlotError> {
@@ -223,7 +134,7 @@ pub fn rasterise_hemisphere(
         ));
     }
     let (view, right, up) = basis(view);
-    let grid = CellGrid::new(points);
+    let grid = pixel_grid(points);
     let mut cells = vec![NONE; size as usize * size as usize];
     cells
         .par_chunks_mut(size as usize)
@@ -231,7 +142,7 @@ pub fn rasterise_hemisphere(
         .for_each(|(py, row)| {
             for (px, c) in row.iter_mut().enumerate() {
                 if let Some(q) = pixel_point(size, view, right, up, px as u32, py as u32) {
-                    *c = grid.nearest(q) as u32;
+                    *c = grid.nearest(q.to_array()).map_or(NONE, |i| i as u32);
                 }
             }
         });
@@ -605,7 +516,7 @@ mod tests {
         // exact far from every point too.
         for (n, seed) in [(1, 1), (7, 2), (500, 3), (5000, 4)] {
             let pts = random_points(n, seed);
-            let grid = CellGrid::new(&pts);
+            let grid = pixel_grid(&pts);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
             for _ in 0..2000 {
                 let q = DVec3::new(
@@ -621,7 +532,7 @@ mod tests {
                             .then(a.cmp(&b))
                     })
                     .unwrap();
-                assert_eq!(grid.nearest(q), brute, "n = {n}, q = {q}");
+                assert_eq!(grid.nearest(q.to_array()), Some(brute), "n = {n}, q = {q}");
             }
         }
     }
