@@ -305,3 +305,109 @@ pub enum RowError {
     #[error("lon = {lon}, lat = {lat}: lat is in degrees, in [−90, 90]")]
     LonLat { lon: f64, lat: f64 },
 }
+
+/// A point file's bytes that do not parse ([`crate::points::PointSet::parse`]), or rows that
+/// are not points ([`RowError`]); [`crate::points::PointsError`] adds the file and line.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParseError {
+    #[error("not UTF-8 text")]
+    NotUtf8,
+    /// A field of a text row (columns count from 1).
+    #[error("column {column} is not a number: `{field}`")]
+    NotANumber { column: usize, field: String },
+    #[error(
+        "the first line must be a header: `x,y,z`, `theta,phi` (radians) or `lon,lat` (degrees)"
+    )]
+    CsvNoHeader,
+    #[error("header must be `x,y,z`, `theta,phi` (radians) or `lon,lat` (degrees), found `{0}`")]
+    CsvHeader(String),
+    /// `names`: the header's column names, comma-separated.
+    #[error("expected {want} columns ({names}), found {found}: `{line}`")]
+    CsvColumns {
+        want: usize,
+        names: String,
+        found: usize,
+        line: String,
+    },
+    #[error(
+        "expected `x y z` lines (or molecular XYZ: a count line, a comment line, `symbol x y z` \
+         lines), found `{0}`"
+    )]
+    XyzHeader(String),
+    #[error("expected 3 columns (x, y, z), found {found}: `{line}`")]
+    XyzColumns { found: usize, line: String },
+    #[error("expected the point count, found `{0}`")]
+    XyzCount(String),
+    #[error("molecular XYZ needs a comment line after the count")]
+    XyzNoComment,
+    #[error(
+        "the count line says {count} points, but more lines follow (several frames are not \
+         supported): `{line}`"
+    )]
+    XyzMoreLines { count: u64, line: String },
+    #[error("expected `symbol x y z`, found `{0}`")]
+    XyzSymbol(String),
+    #[error("the count line says {count} points, but the file has {found}")]
+    XyzFewerLines { count: u64, found: usize },
+    /// The npy reader's own words.
+    #[error("not a valid .npy file: {0}")]
+    Npy(String),
+    #[error("expected an array of shape (N, 3), found {0:?}")]
+    NpyShape(Vec<u64>),
+    #[error("Fortran-ordered arrays are not supported; save with np.ascontiguousarray")]
+    NpyFortran,
+    #[error("dtype {0} is not supported; use float64 or float32 (numpy: a.astype(np.float64))")]
+    NpyDtype(String),
+    #[error("the header declares {points} points, more than the file's {bytes} bytes hold")]
+    NpyTooShort { points: u64, bytes: usize },
+    /// `dtype`: float64 or float32; `reason`: the npy reader's words.
+    #[error("cannot read {dtype} data: {reason}")]
+    NpyData { dtype: &'static str, reason: String },
+    /// The JSON parser's own words.
+    #[error("invalid JSON: {0}")]
+    Json(String),
+    /// `n`: the value of "n" as the file writes it.
+    #[error(
+        "\"n\" says {n} points but \"points\" holds {found}: a truncated or edited file; fix \
+         \"n\" or drop it"
+    )]
+    JsonCount { n: String, found: usize },
+    #[error("JSON object has no \"points\" array")]
+    JsonNoPoints,
+    #[error("JSON must be an array of [x,y,z] or {{\"points\": …}}")]
+    JsonShape,
+    /// `row`: the row as JSON.
+    #[error("point {point}: expected [x, y, z], found {row}")]
+    JsonRow { point: usize, row: String },
+    /// `value`: the coordinate as JSON.
+    #[error("point {point}: `{value}` is not a number")]
+    JsonNumber { point: usize, value: String },
+    #[error(transparent)]
+    Row(#[from] RowError),
+}
+
+/// What is wrong in a [`crate::points::PointsError`]: the file's content, its name, or
+/// reading or writing it.
+#[derive(Debug, thiserror::Error)]
+pub enum PointsErrorKind {
+    #[error(transparent)]
+    Parse(#[from] ParseError),
+    #[error(transparent)]
+    Format(#[from] FormatError),
+    #[error("is a directory; give a file name in it, such as DIR/points.csv")]
+    OutputIsDirectory,
+    #[error("directory {} does not exist; create it first", .0.display())]
+    NoDirectory(PathBuf),
+    #[error("cannot be written: {0}; choose another place")]
+    NotWritable(std::io::Error),
+    #[error("reading stdin needs its format (csv, xyz, npy, json, …)")]
+    StdinNeedsFormat,
+    #[error("is a directory, not a point file")]
+    InputIsDirectory,
+    #[error("cannot read: {0}")]
+    Read(std::io::Error),
+    #[error("cannot write to stdout: {0}")]
+    WriteStdout(std::io::Error),
+    #[error("cannot write: {0}")]
+    Write(std::io::Error),
+}

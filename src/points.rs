@@ -2,7 +2,7 @@
 //! `x,y,z`, `theta,phi` or `lon,lat` columns, whitespace or molecular `.xyz`, numpy `.npy`
 //! float64 (N,3), JSON); see [`Format`].
 
-use crate::error::{FormatError, RowError};
+use crate::error::{FormatError, ParseError, PointsErrorKind, RowError};
 use glam::DVec3;
 use std::fmt;
 use std::io::{BufWriter, Read, Write};
@@ -19,19 +19,21 @@ pub struct PointSet {
     pub points: Vec<DVec3>,
 }
 
-/// An error in a point file: which file, which line (1-based, when there is one) and what is wrong.
+/// An error in a point file: which file, which line (1-based, when there is one) and what is
+/// wrong (worded as `path:line: what`).
 #[derive(Debug, thiserror::Error)]
 pub struct PointsError {
     pub path: PathBuf,
     pub line: Option<usize>,
-    pub message: String,
+    #[source]
+    pub kind: PointsErrorKind,
 }
 
 impl fmt::Display for PointsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self.line {
-            Some(l) => write!(f, "{}:{}: {}", self.path.display(), l, self.message),
-            None => write!(f, "{}: {}", self.path.display(), self.message),
+            Some(l) => write!(f, "{}:{}: {}", self.path.display(), l, self.kind),
+            None => write!(f, "{}: {}", self.path.display(), self.kind),
         }
     }
 }
@@ -115,33 +117,27 @@ pub fn partial_path(out: &Path) -> Option<PathBuf> {
 /// Checks, before any work, that `path` can take the points: a known format, not a
 /// directory, in a directory that exists. Returns the format it will be written in.
 pub fn check_output(path: &Path, format: Option<Format>) -> Result<Format, PointsError> {
-    let err = |message: String| PointsError {
+    let err = |kind: PointsErrorKind| PointsError {
         path: path.to_path_buf(),
         line: None,
-        message,
+        kind,
     };
     if path.as_os_str() == "-" {
         return Ok(format.unwrap_or(Format::Csv));
     }
     if path.is_dir() {
-        return Err(err(
-            "is a directory; give a file name in it, such as DIR/points.csv".into(),
-        ));
+        return Err(err(PointsErrorKind::OutputIsDirectory));
     }
     let format = match format {
         Some(f) => f,
-        None => Format::from_path(path).map_err(|e| err(e.to_string()))?,
+        None => Format::from_path(path).map_err(|e| err(e.into()))?,
     };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
-            return Err(err(format!(
-                "directory {} does not exist; create it first",
-                dir.display()
-            )));
+            return Err(err(PointsErrorKind::NoDirectory(dir.to_path_buf())));
         }
     }
-    check_writable(path)
-        .map_err(|e| err(format!("cannot be written: {e}; choose another place")))?;
+    check_writable(path).map_err(|e| err(PointsErrorKind::NotWritable(e)))?;
     Ok(format)
 }
 
@@ -236,23 +232,19 @@ impl PointSet {
         path: &Path,
         format: Option<Format>,
     ) -> Result<(PointSet, ReadReport), PointsError> {
-        let err = |message: String| PointsError {
+        let err = |kind: PointsErrorKind| PointsError {
             path: path.to_path_buf(),
             line: None,
-            message,
+            kind,
         };
         let stdin = path.as_os_str() == "-";
         let format = match (format, stdin) {
             (Some(f), _) => f,
-            (None, true) => {
-                return Err(err(
-                    "reading stdin needs its format (csv, xyz, npy, json, …)".into(),
-                ))
-            }
-            (None, false) => Format::from_path(path).map_err(|e| err(e.to_string()))?,
+            (None, true) => return Err(err(PointsErrorKind::StdinNeedsFormat)),
+            (None, false) => Format::from_path(path).map_err(|e| err(e.into()))?,
         };
         if !stdin && path.is_dir() {
-            return Err(err("is a directory, not a point file".into()));
+            return Err(err(PointsErrorKind::InputIsDirectory));
         }
         let mut bytes = Vec::new();
         let read = if stdin {
@@ -260,11 +252,11 @@ impl PointSet {
         } else {
             std::fs::File::open(path).and_then(|mut f| f.read_to_end(&mut bytes))
         };
-        read.map_err(|e| err(format!("cannot read: {e}")))?;
-        PointSet::parse(&bytes, format).map_err(|(line, message)| PointsError {
+        read.map_err(|e| err(PointsErrorKind::Read(e)))?;
+        PointSet::parse(&bytes, format).map_err(|(line, e)| PointsError {
             path: path.to_path_buf(),
             line,
-            message,
+            kind: e.into(),
         })
     }
 
@@ -273,7 +265,7 @@ impl PointSet {
     pub fn parse(
         bytes: &[u8],
         format: Format,
-    ) -> Result<(PointSet, ReadReport), (Option<usize>, String)> {
+    ) -> Result<(PointSet, ReadReport), (Option<usize>, ParseError)> {
         // Each row remembers the line it came from, so later checks can point at it.
         let rows = match format.family() {
             Format::Csv => parse_csv(bytes)?,
@@ -281,7 +273,7 @@ impl PointSet {
             Format::Npy => parse_npy(bytes)?,
             _ => parse_json(bytes)?,
         };
-        validate(rows).map_err(|(line, e)| (line, e.to_string()))
+        validate(rows).map_err(|(line, e)| (line, e.into()))
     }
 
     /// Writes a point file atomically: a temporary file next to the target, then a rename,
@@ -317,10 +309,10 @@ impl PointSet {
         let fail = |e: std::io::Error| PointsError {
             path: path.into(),
             line: None,
-            message: if path.as_os_str() == "-" {
-                format!("cannot write to stdout: {e}")
+            kind: if path.as_os_str() == "-" {
+                PointsErrorKind::WriteStdout(e)
             } else {
-                format!("cannot write: {e}")
+                PointsErrorKind::Write(e)
             },
         };
         let done = if path.as_os_str() == "-" {
@@ -539,9 +531,9 @@ pub fn write_atomic_stoppable(
     result
 }
 
-type RowResult = Result<Vec<(Option<usize>, [f64; 3])>, (Option<usize>, String)>;
+type RowResult = Result<Vec<(Option<usize>, [f64; 3])>, (Option<usize>, ParseError)>;
 
-fn utf8(bytes: &[u8]) -> Result<&str, (Option<usize>, String)> {
+fn utf8(bytes: &[u8]) -> Result<&str, (Option<usize>, ParseError)> {
     // A UTF-8 byte-order mark (Excel and Notepad write one) is not part of the header.
     let bytes = bytes.strip_prefix("\u{feff}".as_bytes()).unwrap_or(bytes);
     std::str::from_utf8(bytes).map_err(|e| {
@@ -550,7 +542,7 @@ fn utf8(bytes: &[u8]) -> Result<&str, (Option<usize>, String)> {
             .filter(|&&b| b == b'\n')
             .count()
             + 1;
-        (Some(line), "not UTF-8 text".into())
+        (Some(line), ParseError::NotUtf8)
     })
 }
 
@@ -568,13 +560,16 @@ fn numbers<const K: usize>(
     fields: &[&str],
     lineno: usize,
     first: usize,
-) -> Result<[f64; K], (Option<usize>, String)> {
+) -> Result<[f64; K], (Option<usize>, ParseError)> {
     let mut v = [0.0; K];
     for (k, f) in fields.iter().enumerate() {
         v[k] = f.parse::<f64>().map_err(|_| {
             (
                 Some(lineno),
-                format!("column {} is not a number: `{f}`", k + first),
+                ParseError::NotANumber {
+                    column: k + first,
+                    field: f.to_string(),
+                },
             )
         })?;
     }
@@ -599,22 +594,9 @@ fn parse_csv(bytes: &[u8]) -> RowResult {
         ["theta", "phi"] => Format::ThetaPhi,
         ["lon", "lat"] => Format::LonLat,
         _ if header.split(',').all(|f| f.trim().parse::<f64>().is_ok()) => {
-            return Err((
-                Some(hline),
-                "the first line must be a header: `x,y,z`, `theta,phi` (radians) or \
-                 `lon,lat` (degrees)"
-                    .into(),
-            ))
+            return Err((Some(hline), ParseError::CsvNoHeader))
         }
-        _ => {
-            return Err((
-                Some(hline),
-                format!(
-                    "header must be `x,y,z`, `theta,phi` (radians) or `lon,lat` (degrees), \
-                     found `{header}`"
-                ),
-            ))
-        }
+        _ => return Err((Some(hline), ParseError::CsvHeader(header.to_string()))),
     };
     let mut rows = Vec::new();
     for (lineno, line) in lines {
@@ -623,22 +605,23 @@ fn parse_csv(bytes: &[u8]) -> RowResult {
         if fields.len() != want {
             return Err((
                 Some(lineno),
-                format!(
-                    "expected {want} columns ({}), found {}: `{line}`",
-                    names.join(", "),
-                    fields.len()
-                ),
+                ParseError::CsvColumns {
+                    want,
+                    names: names.join(", "),
+                    found: fields.len(),
+                    line: line.to_string(),
+                },
             ));
         }
         let v = match kind {
             Format::Csv => numbers::<3>(&fields, lineno, 1)?,
             Format::ThetaPhi => {
                 let [t, p] = numbers::<2>(&fields, lineno, 1)?;
-                from_theta_phi(t, p).map_err(|e| (Some(lineno), e.to_string()))?
+                from_theta_phi(t, p).map_err(|e| (Some(lineno), e.into()))?
             }
             _ => {
                 let [lon, lat] = numbers::<2>(&fields, lineno, 1)?;
-                from_lon_lat(lon, lat).map_err(|e| (Some(lineno), e.to_string()))?
+                from_lon_lat(lon, lat).map_err(|e| (Some(lineno), e.into()))?
             }
         };
         rows.push((Some(lineno), v));
@@ -687,23 +670,17 @@ fn parse_xyz(bytes: &[u8]) -> RowResult {
         if k == 0 && fields.iter().all(|f| f.parse::<f64>().is_err()) {
             let lower: Vec<String> = fields.iter().map(|f| f.to_ascii_lowercase()).collect();
             if lower != ["x", "y", "z"] {
-                return Err((
-                    Some(lineno),
-                    format!(
-                        "expected `x y z` lines (or molecular XYZ: a count line, a comment \
-                         line, `symbol x y z` lines), found `{line}`"
-                    ),
-                ));
+                return Err((Some(lineno), ParseError::XyzHeader(line.to_string())));
             }
             continue;
         }
         if fields.len() != 3 {
             return Err((
                 Some(lineno),
-                format!(
-                    "expected 3 columns (x, y, z), found {}: `{line}`",
-                    fields.len()
-                ),
+                ParseError::XyzColumns {
+                    found: fields.len(),
+                    line: line.to_string(),
+                },
             ));
         }
         rows.push((Some(lineno), numbers::<3>(&fields, lineno, 1)?));
@@ -716,17 +693,11 @@ fn parse_xyz(bytes: &[u8]) -> RowResult {
 fn parse_xyz_molecular(text: &str) -> RowResult {
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim()));
     let (_, count) = lines.next().unwrap_or((1, ""));
-    let n: u64 = count.parse().map_err(|_| {
-        (
-            Some(1),
-            format!("expected the point count, found `{count}`"),
-        )
-    })?;
+    let n: u64 = count
+        .parse()
+        .map_err(|_| (Some(1), ParseError::XyzCount(count.to_string())))?;
     if lines.next().is_none() {
-        return Err((
-            Some(2),
-            "molecular XYZ needs a comment line after the count".into(),
-        ));
+        return Err((Some(2), ParseError::XyzNoComment));
     }
     let mut rows = Vec::new();
     for (lineno, line) in lines.by_ref() {
@@ -736,10 +707,10 @@ fn parse_xyz_molecular(text: &str) -> RowResult {
             }
             return Err((
                 Some(lineno),
-                format!(
-                    "the count line says {n} points, but more lines follow (several frames \
-                     are not supported): `{line}`"
-                ),
+                ParseError::XyzMoreLines {
+                    count: n,
+                    line: line.to_string(),
+                },
             ));
         }
         if line.is_empty() {
@@ -747,86 +718,63 @@ fn parse_xyz_molecular(text: &str) -> RowResult {
         }
         let fields: Vec<&str> = line.split_whitespace().collect();
         if fields.len() < 4 || fields[0].parse::<f64>().is_ok() {
-            return Err((
-                Some(lineno),
-                format!("expected `symbol x y z`, found `{line}`"),
-            ));
+            return Err((Some(lineno), ParseError::XyzSymbol(line.to_string())));
         }
         rows.push((Some(lineno), numbers::<3>(&fields[1..4], lineno, 2)?));
     }
     if (rows.len() as u64) < n {
         return Err((
             None,
-            format!(
-                "the count line says {n} points, but the file has {}",
-                rows.len()
-            ),
+            ParseError::XyzFewerLines {
+                count: n,
+                found: rows.len(),
+            },
         ));
     }
     Ok(rows)
 }
 
 fn parse_npy(bytes: &[u8]) -> RowResult {
-    let npy =
-        npyz::NpyFile::new(bytes).map_err(|e| (None, format!("not a valid .npy file: {e}")))?;
+    let npy = npyz::NpyFile::new(bytes).map_err(|e| (None, ParseError::Npy(e.to_string())))?;
     let shape = npy.shape().to_vec();
     if shape.len() != 2 || shape[1] != 3 {
-        return Err((
-            None,
-            format!("expected an array of shape (N, 3), found {shape:?}"),
-        ));
+        return Err((None, ParseError::NpyShape(shape)));
     }
     if npy.order() != npyz::Order::C {
-        return Err((
-            None,
-            "Fortran-ordered arrays are not supported; save with np.ascontiguousarray".into(),
-        ));
+        return Err((None, ParseError::NpyFortran));
     }
     // The dtype first: a size check in the wrong item size says nothing useful.
     let descr = npy.dtype().descr();
     let itemsize = match descr.trim_matches('\'') {
         "<f8" | ">f8" => 8,
         "<f4" | ">f4" => 4,
-        other => {
-            return Err((
-                None,
-                format!(
-                    "dtype {other} is not supported; use float64 or float32 \
-                     (numpy: a.astype(np.float64))"
-                ),
-            ))
-        }
+        other => return Err((None, ParseError::NpyDtype(other.to_string()))),
     };
     // The header's shape is not to be trusted: no more values than the bytes can hold.
     let values_declared = shape[0].saturating_mul(3);
     if values_declared.saturating_mul(itemsize) > bytes.len() as u64 {
         return Err((
             None,
-            format!(
-                "the header declares {} points, more than the file's {} bytes hold",
-                shape[0],
-                bytes.len()
-            ),
+            ParseError::NpyTooShort {
+                points: shape[0],
+                bytes: bytes.len(),
+            },
         ));
     }
-    let dtype = npy.dtype();
-    let descr = dtype.descr();
-    let values: Vec<f64> = match descr.trim_matches('\'') {
-        "<f8" | ">f8" => npy
-            .into_vec::<f64>()
-            .map_err(|e| (None, format!("cannot read float64 data: {e}")))?,
-        "<f4" | ">f4" => npy
-            .into_vec::<f32>()
-            .map_err(|e| (None, format!("cannot read float32 data: {e}")))?
+    let data = |dtype: &'static str| {
+        move |e: std::io::Error| {
+            let reason = e.to_string();
+            (None, ParseError::NpyData { dtype, reason })
+        }
+    };
+    let values: Vec<f64> = if itemsize == 8 {
+        npy.into_vec::<f64>().map_err(data("float64"))?
+    } else {
+        npy.into_vec::<f32>()
+            .map_err(data("float32"))?
             .into_iter()
             .map(f64::from)
-            .collect(),
-        other => {
-            return Err((
-                None,
-                format!("dtype {other} is not supported; use float64 or float32"),
-            ))
-        }
+            .collect()
     };
     Ok(values
         .chunks_exact(3)
@@ -837,7 +785,7 @@ fn parse_npy(bytes: &[u8]) -> RowResult {
 fn parse_json(bytes: &[u8]) -> RowResult {
     // Accepts `[[x,y,z], …]` or `{"points": [[x,y,z], …], …}`.
     let value: serde_json::Value =
-        serde_json::from_slice(bytes).map_err(|e| (None, format!("invalid JSON: {e}")))?;
+        serde_json::from_slice(bytes).map_err(|e| (None, ParseError::Json(e.to_string())))?;
     let array = match &value {
         serde_json::Value::Array(a) => a,
         serde_json::Value::Object(o) => match o.get("points") {
@@ -847,38 +795,33 @@ fn parse_json(bytes: &[u8]) -> RowResult {
                     if n.as_u64() != Some(a.len() as u64) {
                         return Err((
                             None,
-                            format!(
-                                "\"n\" says {n} points but \"points\" holds {}: a truncated \
-                                 or edited file; fix \"n\" or drop it",
-                                a.len()
-                            ),
+                            ParseError::JsonCount {
+                                n: n.to_string(),
+                                found: a.len(),
+                            },
                         ));
                     }
                 }
                 a
             }
-            _ => return Err((None, "JSON object has no \"points\" array".into())),
+            _ => return Err((None, ParseError::JsonNoPoints)),
         },
-        _ => {
-            return Err((
-                None,
-                "JSON must be an array of [x,y,z] or {\"points\": …}".into(),
-            ))
-        }
+        _ => return Err((None, ParseError::JsonShape)),
     };
     array
         .iter()
         .enumerate()
         .map(|(i, row)| {
-            let nums = row
-                .as_array()
-                .filter(|r| r.len() == 3)
-                .ok_or_else(|| (None, format!("point {i}: expected [x, y, z], found {row}")))?;
+            let nums = row.as_array().filter(|r| r.len() == 3).ok_or_else(|| {
+                let row = row.to_string();
+                (None, ParseError::JsonRow { point: i, row })
+            })?;
             let mut v = [0.0; 3];
             for (k, n) in nums.iter().enumerate() {
-                v[k] = n
-                    .as_f64()
-                    .ok_or_else(|| (None, format!("point {i}: `{n}` is not a number")))?;
+                v[k] = n.as_f64().ok_or_else(|| {
+                    let value = n.to_string();
+                    (None, ParseError::JsonNumber { point: i, value })
+                })?;
             }
             Ok((None, v))
         })

@@ -165,3 +165,89 @@ fn cli_list_reports_sizes() {
         .collect();
     assert_eq!(lp, vec![972, 1002]);
 }
+
+/// Issue 17, item 11: a reader's errors are typed (what, and the line it was on), and their
+/// words are the ones users and the tests above match.
+#[test]
+fn read_errors_are_typed_with_the_same_words() {
+    use unisphere::error::{ParseError, PointsErrorKind, RowError};
+    use unisphere::points::Format;
+    let cases: [(&[u8], Format, Option<usize>, ParseError, &str); 6] = [
+        (
+            b"x,y,z\n1,0,0\n0,zz,1\n",
+            Format::Csv,
+            Some(3),
+            ParseError::NotANumber {
+                column: 2,
+                field: "zz".into(),
+            },
+            "column 2 is not a number: `zz`",
+        ),
+        (
+            b"x,y\n1,0\n",
+            Format::Csv,
+            Some(1),
+            ParseError::CsvHeader("x,y".into()),
+            "header must be `x,y,z`, `theta,phi` (radians) or `lon,lat` (degrees), found `x,y`",
+        ),
+        (
+            b"theta,phi\n4,0\n",
+            Format::Csv,
+            Some(2),
+            ParseError::Row(RowError::ThetaPhi {
+                theta: 4.0,
+                phi: 0.0,
+            }),
+            "theta = 4, phi = 0: theta is the colatitude in radians, in [0, π] (degrees? use a \
+             lon,lat header)",
+        ),
+        (
+            b"3\ncomment\nX 1 0 0\n",
+            Format::Xyz,
+            None,
+            ParseError::XyzFewerLines { count: 3, found: 1 },
+            "the count line says 3 points, but the file has 1",
+        ),
+        (
+            b"{\"n\": 2, \"points\": [[1, 0, 0]]}",
+            Format::Json,
+            None,
+            ParseError::JsonCount {
+                n: "2".into(),
+                found: 1,
+            },
+            "\"n\" says 2 points but \"points\" holds 1: a truncated or edited file; fix \"n\" \
+             or drop it",
+        ),
+        (
+            b"1 0 0\n1 0 0\n",
+            Format::Xyz,
+            Some(2),
+            ParseError::Row(RowError::Duplicate { a: 0, b: 1 }),
+            "points 0 and 1 are duplicates (closer than 1e-12)",
+        ),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for (k, (bytes, format, line, want, words)) in cases.into_iter().enumerate() {
+        let (got_line, got) = PointSet::parse(bytes, format).unwrap_err();
+        assert_eq!((got_line, &got), (line, &want), "case {k}");
+        assert_eq!(got.to_string(), words, "case {k}");
+        // Through a file: the same kind, with the file and line in front.
+        let ext = if format == Format::Csv { "csv" } else { "json" };
+        let ext = if format == Format::Xyz { "xyz" } else { ext };
+        let path = tmp(&dir, &format!("bad{k}.{ext}"));
+        fs::write(&path, bytes).unwrap();
+        let e = PointSet::read(&path).unwrap_err();
+        assert!(
+            matches!(&e.kind, PointsErrorKind::Parse(p) if *p == want),
+            "case {k}: {e:?}"
+        );
+        let at = match line {
+            Some(l) => format!("{}:{l}: {words}", path.display()),
+            None => format!("{}: {words}", path.display()),
+        };
+        assert_eq!(e.to_string(), at, "case {k}");
+    }
+    let e = PointSet::read(std::path::Path::new("points.dat")).unwrap_err();
+    assert!(matches!(e.kind, PointsErrorKind::Format(_)), "{e:?}");
+}

@@ -817,8 +817,8 @@ fn every_parser_survives_random_bytes_and_mutated_files() {
         for f in [*format, valid[rng.random_range(0..valid.len())].0] {
             match PointSet::parse(&bytes, f) {
                 Ok(_) => ok += 1,
-                Err((_, message)) => {
-                    assert!(!message.is_empty());
+                Err((_, e)) => {
+                    assert!(!e.to_string().is_empty());
                     err += 1;
                 }
             }
