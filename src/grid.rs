@@ -265,12 +265,12 @@ impl CellGrid {
         }
     }
 
-    /// Every unordered pair of points closer than `r` (at most the cells' side), as
-    /// (|x_i − x_j|², i, j) with point indices i < j, ordered by (i, j): the same list
-    /// whatever the grid's cells.
+    /// Every unordered pair of points closer than `r` (at most the cells' side, or any r
+    /// with one cell), as (|x_i − x_j|², i, j) with point indices i < j, ordered by (i, j):
+    /// the same list whatever the grid's cells.
     pub fn pairs_within(&self, r: f64) -> Vec<(f64, u32, u32)> {
         assert!(
-            r <= self.h,
+            r <= self.h || self.m == 1,
             "pairs within {r} need cells of side ≥ {r}, not {}",
             self.h
         );
@@ -362,7 +362,7 @@ mod tests {
     /// then off the sphere by a rounding).
     fn points(n: usize, m: usize, seed: u64) -> Vec<DVec3> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let h = 2.0 / m as f64;
+        let h = 2.0 / m.max(1) as f64;
         (0..n)
             .map(|i| {
                 // Gaussian directions are uniform on the sphere.
@@ -482,7 +482,7 @@ mod tests {
 
     #[test]
     fn pairs_within_are_the_brute_force_pairs() {
-        for (n, r) in [(2, 1.5), (500, 0.3), (3000, 0.04), (3000, 0.1)] {
+        for (n, r) in [(2, 1.5), (40, 2.5), (500, 0.3), (3000, 0.04), (3000, 0.1)] {
             let pts = points(n, (2.0 / r) as usize, 3 + n as u64);
             let x = flat(&pts);
             let mut want = Vec::new();
