@@ -25,7 +25,8 @@ pub struct PointSet {
 pub struct PointsError {
     pub path: PathBuf,
     pub line: Option<usize>,
-    #[source]
+    /// What is wrong. Not a `#[source]`: the message already says it, and a chain printer
+    /// (anyhow's `{:#}`) would say it twice.
     pub kind: PointsErrorKind,
 }
 

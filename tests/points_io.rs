@@ -247,6 +247,10 @@ fn read_errors_are_typed_with_the_same_words() {
             None => format!("{}: {words}", path.display()),
         };
         assert_eq!(e.to_string(), at, "case {k}");
+        // The command line says it once (its error chain holds no second copy).
+        let o = run(&["measure", "-i", path.to_str().unwrap()]);
+        assert!(!o.status.success(), "case {k}");
+        assert_eq!(stderr(&o), format!("error: {at}\n"), "case {k}");
     }
     let e = PointSet::read(std::path::Path::new("points.dat")).unwrap_err();
     assert!(matches!(e.kind, PointsErrorKind::Format(_)), "{e:?}");

@@ -114,7 +114,7 @@ def test_bad_settings_raise_value_error_in_library_words():
         (dict(r0=0.0), "r0"),
         (dict(potential="v9"), "potential must be one of v1, v2, v3, v4, coulomb, riesz"),
         (dict(method="newton"), "method must be lbfgs or gd"),
-        (dict(backend="tpu"), "backend must be one of auto, cpu, cpu-f64, cpu-f64-simd, gpu"),
+        (dict(backend="tpu"), "backend must be one of auto, cpu, reference (or cpu-f64), cpu-f64-simd, gpu"),
     ]
     for kw, words in cases:
         with pytest.raises(ValueError, match=re.escape(words)):
