@@ -6,8 +6,11 @@
 //!     [--sizes 10000,100000,1000000] [--tols 1e-6,1e-8,1e-10] [--allpairs-max 200000]
 //!     [--reps 3] [--sweep [--thetas 0.25,0.35,0.5] [--ps 6,9,12,15] [--leaves 48,96,192]]
 //!     [--adaptive]  (--sweep: error and time over θ, p, leaf at the first size; with
-//!     --adaptive each also with per-pair M2L degrees)
+//!     --adaptive each also with per-pair M2L degrees) [--csv FILE]  (--csv: one row per
+//!     timing, `unisphere plot table -i FILE -x n_points -y seconds --by method --log-x --log-y`
+//!     draws them)
 
+use std::io::Write;
 use std::time::Instant;
 use unisphere::backend::farfield::{FarField, Params};
 use unisphere::backend::kernel::{allpairs_f64, Isa};
@@ -103,6 +106,15 @@ fn main() {
         .parse()
         .unwrap();
     let reps: usize = arg(&args, "--reps").unwrap_or("3").parse().unwrap();
+    let mut csv = arg(&args, "--csv").map(|path| {
+        let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+        writeln!(
+            f,
+            "kind,n_points,method,tol,p,seconds,cpu_seconds,tangential_error,energy_error,error"
+        )
+        .unwrap();
+        f
+    });
     let isa = Isa::detect();
     println!(
         "threads {}, isa {}, load {}",
@@ -163,28 +175,38 @@ fn main() {
             let exact = (n <= all_max).then(|| {
                 let ((s, c), e) = time(1, || allpairs_f64::energy_grad(&pot, isa, &x, &mut g));
                 println!("{kind} N {n}: all pairs {s:.4} s ({c:.2} cpu s)");
+                if let Some(f) = csv.as_mut() {
+                    writeln!(f, "{kind},{n},all pairs,,,{s},{c},0,0,exact").unwrap();
+                }
                 e
             });
             for &tol in &tols {
                 let f = FarField::new(pot, tol).unwrap();
                 let ((s, c), (ev, ph)) = time(reps, || f.evaluate_timed(&x));
-                let err = match exact {
+                let (et, ee, how) = match exact {
                     Some(e) => {
                         let (et, ee) = errors(&x, (ev.energy, &ev.grad), (e, &g));
-                        format!("true tangential {et:.2e}, energy {ee:.2e}")
+                        (et, ee, "true")
                     }
                     None => {
                         let m = f.sample_error(&x, &ev, 256);
-                        format!(
-                            "sampled (k = 256) tangential {:.2e}, energy {:.2e}",
-                            m.rel_tangential, m.rel_energy
-                        )
+                        (m.rel_tangential, m.rel_energy, "sampled (k = 256)")
                     }
                 };
                 println!(
-                    "{kind} N {n}: fmm tol {tol:.0e} ({:?}) {s:.4} s ({c:.2} cpu s), {err}; {ph:?}",
+                    "{kind} N {n}: fmm tol {tol:.0e} ({:?}) {s:.4} s ({c:.2} cpu s), {how} \
+                     tangential {et:.2e}, energy {ee:.2e}; {ph:?}",
                     f.params()
                 );
+                if let Some(out) = csv.as_mut() {
+                    let p = f.params().p;
+                    let how = how.split(' ').next().unwrap();
+                    writeln!(
+                        out,
+                        "{kind},{n},fmm {tol:.0e},{tol:e},{p},{s},{c},{et:e},{ee:e},{how}"
+                    )
+                    .unwrap();
+                }
             }
         }
     }

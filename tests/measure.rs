@@ -403,6 +403,10 @@ fn cli_measure_json_keys_hist_and_errors() {
     assert_eq!(v["voronoi"]["counts"]["5"], 12);
     assert_eq!(v["voronoi"]["counts"]["6"], 180);
     assert_eq!(v["voronoi"]["euler_sum"], 12);
+    // LP's 12 five-fold cells are isolated: 12 clusters of one defect, charge +1.
+    assert_eq!(v["voronoi"]["clusters"]["count"], 12);
+    assert_eq!(v["voronoi"]["clusters"]["by_charge"]["1"], 12);
+    assert_eq!(v["voronoi"]["clusters"]["largest"], 1);
     for key in [
         "coulomb",
         "log",

@@ -5,14 +5,14 @@ use glam::{DQuat, DVec3};
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
 use unisphere::generate;
-use unisphere::measure::voronoi::{self, Voronoi};
+use unisphere::measure::voronoi::{self, DefectClusters, Voronoi};
 
 /// Voronoi by brute force, independent of any triangulation: every triple's circumcentre
 /// (both signs) that no point is nearer to than the triple is a Voronoi vertex; vertices
 /// closer than 1e-9 are one; two cells are neighbours when two distinct vertices both lie on
-/// their common boundary. Returns each point's neighbour count and the degrees > 3 of the
-/// vertices.
-fn brute_force(p: &[DVec3]) -> (Vec<usize>, BTreeMap<usize, usize>) {
+/// their common boundary. Returns each point's neighbour count, the degrees > 3 of the
+/// vertices, and the neighbour pairs.
+fn brute_force(p: &[DVec3]) -> (Vec<usize>, BTreeMap<usize, usize>, Vec<(usize, usize)>) {
     let n = p.len();
     let mut vertices: Vec<(DVec3, Vec<usize>)> = Vec::new();
     for i in 0..n {
@@ -37,6 +37,7 @@ fn brute_force(p: &[DVec3]) -> (Vec<usize>, BTreeMap<usize, usize>) {
         }
     }
     let mut degree = vec![0; n];
+    let mut pairs = Vec::new();
     for a in 0..n {
         for b in a + 1..n {
             let shared = vertices
@@ -46,6 +47,7 @@ fn brute_force(p: &[DVec3]) -> (Vec<usize>, BTreeMap<usize, usize>) {
             if shared >= 2 {
                 degree[a] += 1;
                 degree[b] += 1;
+                pairs.push((a, b));
             }
         }
     }
@@ -55,14 +57,49 @@ fn brute_force(p: &[DVec3]) -> (Vec<usize>, BTreeMap<usize, usize>) {
             *degenerate.entry(on.len()).or_insert(0) += 1;
         }
     }
-    (degree, degenerate)
+    (degree, degenerate, pairs)
+}
+
+/// The defect clusters by flood fill from each unvisited defect over the neighbour `pairs`.
+fn flood_clusters(degree: &[usize], pairs: &[(usize, usize)]) -> DefectClusters {
+    let n = degree.len();
+    let mut next: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for &(a, b) in pairs {
+        next[a].push(b);
+        next[b].push(a);
+    }
+    let mut seen = vec![false; n];
+    let mut out = DefectClusters::default();
+    for start in (0..n).filter(|&i| degree[i] != 6) {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        let (mut stack, mut size, mut charge) = (vec![start], 0, 0i64);
+        while let Some(i) = stack.pop() {
+            size += 1;
+            charge += 6 - degree[i] as i64;
+            for &j in &next[i] {
+                if degree[j] != 6 && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        out.count += 1;
+        *out.by_charge.entry(charge).or_insert(0) += 1;
+        *out.by_size.entry(size).or_insert(0) += 1;
+        out.largest = out.largest.max(size);
+    }
+    out
 }
 
 fn check_against_brute_force(name: &str, pts: &[DVec3]) -> Voronoi {
     let v = voronoi::voronoi(pts).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let (degree, degenerate) = brute_force(pts);
+    let (degree, degenerate, pairs) = brute_force(pts);
     assert_eq!(v.degree, degree, "{name}");
     assert_eq!(v.degenerate_vertices, degenerate, "{name}");
+    assert_eq!(v.clusters, flood_clusters(&degree, &pairs), "{name}");
     // Σ(6 − k)V_k = 12 + 2 Σ_v (deg v − 3): 12 exactly when no vertex is degenerate.
     let excess: i64 = degenerate
         .iter()
@@ -277,4 +314,36 @@ fn points_on_one_circle_are_an_error_not_a_panic() {
         .collect();
     assert!(voronoi::voronoi(&ring).is_err());
     assert!(voronoi::voronoi(&ring[..3]).is_err());
+}
+
+#[test]
+fn defect_clusters_add_up_to_the_defects_and_their_charge_to_twelve() {
+    // Random sets at sizes the brute force cannot reach: the clusters partition the defects
+    // and their charges add up to Σ(6 − k)V_k; the flood fill over the hull's faces agrees.
+    for (n, seed) in [(500, 1), (3000, 2)] {
+        let set = generate::random(n, seed).unwrap();
+        let c = voronoi::cells(&set.points).unwrap();
+        let v = &c.voronoi;
+        let pairs: Vec<(usize, usize)> = c
+            .triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .map(|(a, b)| (a as usize, b as usize))
+            .collect();
+        assert_eq!(v.clusters, flood_clusters(&v.degree, &pairs), "random {n}");
+        let sizes: usize = v.clusters.by_size.iter().map(|(s, k)| s * k).sum();
+        let charge: i64 = v
+            .clusters
+            .by_charge
+            .iter()
+            .map(|(q, k)| q * *k as i64)
+            .sum();
+        assert_eq!(sizes, v.defects.len());
+        assert_eq!(charge, v.euler_sum);
+        assert_eq!(v.clusters.count, v.clusters.by_size.values().sum::<usize>());
+        assert!(
+            v.clusters.largest > 2,
+            "random sets have long defect chains"
+        );
+    }
 }

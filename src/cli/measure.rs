@@ -334,6 +334,27 @@ fn table(
         "  defects (k ≠ 6)",
         format!("{}   Σ(6−k)V_k = {}", v.defect_count, v.euler_sum),
     ));
+    if v.skipped.is_none() && v.defect_count > 0 {
+        let c = &v.clusters;
+        let charges: Vec<String> = c
+            .by_charge
+            .iter()
+            .rev()
+            .map(|(q, k)| match q {
+                0 => format!("0 ×{k}"),
+                _ => format!("{q:+} ×{k}"),
+            })
+            .collect();
+        rows.push((
+            "  defect clusters",
+            format!(
+                "{} by charge Σ(6−k): {}; largest {} defects",
+                c.count,
+                charges.join(", "),
+                c.largest
+            ),
+        ));
+    }
     if v.degenerate_vertex_count > 0 {
         let by: Vec<String> = v
             .degenerate_vertices

@@ -75,6 +75,8 @@ pub struct VoronoiReport {
     /// their edges of length zero are not counted as neighbours.
     pub degenerate_vertices: BTreeMap<usize, usize>,
     pub degenerate_vertex_count: usize,
+    /// The defects in clusters joined by Voronoi edges: disclinations, dislocations, scars.
+    pub clusters: voronoi::DefectClusters,
     /// First-peak pairs by the kinds of their ends (ordered pairs, like the peak's count).
     pub first_peak_types: BTreeMap<&'static str, TypeStats>,
     /// Histograms of the first peak by kind of pair (the paper's stacked g(r) by type).
@@ -315,6 +317,7 @@ pub fn measure_observed(
                     angle_deg: f64::NAN,
                     at: [f64::NAN; 3],
                 },
+                clusters: Default::default(),
             },
             Some(
                 "no Voronoi cells: the points span no solid hull (all on one great circle, \
@@ -442,6 +445,7 @@ pub fn measure_observed(
             euler_sum: vor.euler_sum,
             degenerate_vertices: vor.degenerate_vertices,
             degenerate_vertex_count: vor.degenerate_vertex_count,
+            clusters: vor.clusters,
             first_peak_types: if skipped.is_some() {
                 BTreeMap::new()
             } else {

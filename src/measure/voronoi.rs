@@ -43,6 +43,55 @@ pub struct Voronoi {
     /// The covering radius: the farthest Voronoi vertex from its generators.
     #[serde(skip)]
     pub covering: super::qmc::Covering,
+    /// The defects grouped by the Voronoi edges between them.
+    pub clusters: DefectClusters,
+}
+
+/// The defects in connected groups: two defects sharing a Voronoi edge (of positive length)
+/// are in one cluster, whose charge is Σ(6 − k) over its points. A lone 5 is a disclination
+/// (charge +1), a 5–7 pair a dislocation (0); on large-N Thomson minima the 12 disclinations
+/// grow into scars, chains of alternating 5s and 7s of charge +1 each (Bowick, Nelson and
+/// Travesset 2000; Bausch et al. 2003).
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct DefectClusters {
+    pub count: usize,
+    /// How many clusters have each net charge.
+    pub by_charge: BTreeMap<i64, usize>,
+    /// How many clusters have each size (defects in the cluster).
+    pub by_size: BTreeMap<usize, usize>,
+    /// The size of the largest cluster (0 without defects).
+    pub largest: usize,
+}
+
+impl DefectClusters {
+    /// The clusters of the points whose `degree` ≠ 6, joined along `edges` (Voronoi
+    /// neighbours, each pair once or twice).
+    pub fn new(degree: &[usize], edges: impl IntoIterator<Item = (usize, usize)>) -> Self {
+        let defect = |i: usize| degree[i] != 6;
+        let mut uf = UnionFind::new(degree.len());
+        for (a, b) in edges {
+            if defect(a) && defect(b) {
+                uf.union(a, b);
+            }
+        }
+        // (size, charge) per root, in index order of the roots.
+        let mut of_root: BTreeMap<usize, (usize, i64)> = BTreeMap::new();
+        for i in (0..degree.len()).filter(|&i| defect(i)) {
+            let c = of_root.entry(uf.find(i)).or_insert((0, 0));
+            c.0 += 1;
+            c.1 += 6 - degree[i] as i64;
+        }
+        let mut out = DefectClusters {
+            count: of_root.len(),
+            ..Default::default()
+        };
+        for &(size, charge) in of_root.values() {
+            *out.by_charge.entry(charge).or_insert(0) += 1;
+            *out.by_size.entry(size).or_insert(0) += 1;
+            out.largest = out.largest.max(size);
+        }
+        out
+    }
 }
 
 /// Voronoi edges shorter than this times the mean spacing √(4π/N) count as length zero.
@@ -388,6 +437,10 @@ impl Hull {
         for &d in &degree {
             *counts.entry(d).or_insert(0) += 1;
         }
+        let edges = (0..self.twin.len())
+            .filter(|&e| real[e])
+            .map(|e| (self.from(e), self.from(next(e))));
+        let clusters = DefectClusters::new(&degree, edges);
         Voronoi {
             counts,
             defects: (0..n).filter(|&i| degree[i] != 6).collect(),
@@ -396,6 +449,7 @@ impl Hull {
             degenerate_vertices,
             degree,
             covering: super::qmc::covering_from_faces(pts, &self.tri, &centres),
+            clusters,
         }
     }
 }
