@@ -6,15 +6,16 @@
 //!     [--sizes 10000,100000,1000000] [--tols 1e-6,1e-8,1e-10] [--allpairs-max 200000]
 //!     [--reps 3] [--sweep [--thetas 0.25,0.35,0.5] [--ps 6,9,12,15] [--leaves 48,96,192]]
 //!     [--adaptive]  (--sweep: error and time over θ, p, leaf at the first size; with
-//!     --adaptive each also with per-pair M2L degrees) [--csv FILE]  (--csv: one row per
-//!     timing, `unisphere plot table -i FILE -x n_points -y seconds --by method --log-x --log-y`
-//!     draws them)
+//!     --adaptive each also with per-pair M2L degrees) [--csv FILE] [--figure FILE.png|svg]
+//!     (one CSV row per timing; the figure: wall seconds per evaluation against N, log-log,
+//!     a series per kind and method, with each FMM line's fitted slope in its legend)
 
 use std::io::Write;
 use std::time::Instant;
 use unisphere::backend::farfield::{FarField, Params};
 use unisphere::backend::kernel::{allpairs_f64, Isa};
 use unisphere::potential::{Kind, Potential};
+use unisphere::report::plot::{self, Figure, Layer, Mark, Panel, Scale, Series};
 use unisphere::sphere::{mean_norm, project_tangent};
 
 fn arg<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
@@ -115,6 +116,15 @@ fn main() {
         .unwrap();
         f
     });
+    // (kind, method) → (N, wall seconds), in the order first met.
+    let mut series: Vec<(String, Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut add = |name: String, n: usize, s: f64| match series.iter_mut().find(|e| e.0 == name) {
+        Some(e) => {
+            e.1.push(n as f64);
+            e.2.push(s);
+        }
+        None => series.push((name, vec![n as f64], vec![s])),
+    };
     let isa = Isa::detect();
     println!(
         "threads {}, isa {}, load {}",
@@ -175,6 +185,7 @@ fn main() {
             let exact = (n <= all_max).then(|| {
                 let ((s, c), e) = time(1, || allpairs_f64::energy_grad(&pot, isa, &x, &mut g));
                 println!("{kind} N {n}: all pairs {s:.4} s ({c:.2} cpu s)");
+                add(format!("{kind}, all pairs"), n, s);
                 if let Some(f) = csv.as_mut() {
                     writeln!(f, "{kind},{n},all pairs,,,{s},{c},0,0,exact").unwrap();
                 }
@@ -198,6 +209,7 @@ fn main() {
                      tangential {et:.2e}, energy {ee:.2e}; {ph:?}",
                     f.params()
                 );
+                add(format!("{kind}, fmm tol {tol:.0e}"), n, s);
                 if let Some(out) = csv.as_mut() {
                     let p = f.params().p;
                     let how = how.split(' ').next().unwrap();
@@ -209,5 +221,31 @@ fn main() {
                 }
             }
         }
+    }
+    if let Some(path) = arg(&args, "--figure") {
+        let mut p = Panel::new(
+            format!("energy + gradient, f64, {} threads", rayon::current_num_threads()),
+            "N",
+            "wall seconds per evaluation",
+        );
+        (p.x_scale, p.y_scale) = (Scale::Log, Scale::Log);
+        for (name, xs, ys) in series {
+            // The least-squares slope of log s against log N.
+            let k = xs.len() as f64;
+            let (lx, ly): (Vec<f64>, Vec<f64>) =
+                xs.iter().zip(&ys).map(|(x, y)| (x.ln(), y.ln())).unzip();
+            let (mx, my) = (lx.iter().sum::<f64>() / k, ly.iter().sum::<f64>() / k);
+            let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
+            let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
+            let label = match xs.len() > 1 {
+                true => format!("{name} (slope {:.2})", sxy / sxx),
+                false => name,
+            };
+            p.layers
+                .push(Layer::Series(Series::new(label, xs, ys, Mark::LinePoints)));
+        }
+        let mut fig = Figure::new("Far field (FMM) against all pairs", vec![p]);
+        fig.size = (820, 600);
+        plot::render(&fig, std::path::Path::new(path)).unwrap();
     }
 }
