@@ -94,6 +94,9 @@ pub enum Sum {
     /// with all pairs ([`farfield::crossover`]).
     FarField {
         tol: f64,
+        /// The expansions' degree: the tolerance's, or raised until the start's measured
+        /// error was within half of it ([`FarField::made_good`]).
+        p: usize,
         auto: bool,
         start: Sampled,
     },
@@ -224,17 +227,16 @@ impl Prepared<'_> {
                 match far {
                     // The far field's error is measured at the start, not assumed.
                     Some((tol, auto)) => {
-                        let mut f = FarField::new(pot, tol)?;
-                        f.set_stop(plan.stop.clone());
-                        let at_start = f.evaluate_stoppable(&x)?;
-                        let sampled = f.sample_error(&x, &at_start, FAR_FIELD_SAMPLES);
+                        let (f, _, sampled) =
+                            FarField::made_good(pot, tol, &x, FAR_FIELD_SAMPLES, &plan.stop)?;
                         return Ok(Evaluator {
-                            inner: Inner::FarField(f),
                             sum: Sum::FarField {
                                 tol,
+                                p: f.params().p,
                                 auto,
                                 start: sampled,
                             },
+                            inner: Inner::FarField(f),
                         });
                     }
                     None => Sum::AllPairs { reason },
@@ -283,7 +285,7 @@ impl Plan {
                     return Err(gpu::not_built());
                 }
             }
-            Sum::FarField { tol, .. } => Inner::FarField(FarField::new(pot, tol)?),
+            Sum::FarField { tol, p, .. } => Inner::FarField(FarField::with_degree(pot, tol, p)?),
         };
         let mut ev = Evaluator {
             inner,

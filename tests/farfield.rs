@@ -509,3 +509,40 @@ fn rotation_m2l_matches_the_direct_m2l() {
         assert!(worst < 1e-13, "p {p}: {worst:e}");
     }
 }
+
+#[test]
+fn made_good_raises_p_until_the_tolerance_holds() {
+    // LP at N = 30 012 at tol 1e-8: p = 16 (the calibration before this test, from N = 10⁵)
+    // reached 1.6e-8. From p = 16, the start's measured error raises p until it holds; the
+    // calibrated degree (now for the worst N seen) holds from the start.
+    let tol = 1e-8;
+    let x = lp_near(30_000);
+    let pot = coulomb(x.len() / 3);
+    let mut g = vec![0.0; x.len()];
+    let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
+    let mean = mean_norm(&g);
+    let stop = unisphere::stop::StopFlag::never();
+    let low = FarField::with_degree(pot, tol, 16).unwrap();
+    let low_err = rel_tangential(&x, &low.evaluate(&x).grad, &g, mean);
+    assert!(
+        low_err > tol,
+        "p = 16 met 1e-8 here ({low_err:e}): pick a harder set"
+    );
+    let raised = low.make_good(&x, 256, &stop).unwrap();
+    let calibrated = FarField::made_good(pot, tol, &x, 256, &stop).unwrap();
+    for (name, (f, ev, sampled)) in [("raised", raised), ("calibrated", calibrated)] {
+        let t = rel_tangential(&x, &ev.grad, &g, mean);
+        println!(
+            "{name}: p {}: true {t:.2e}, sampled {sampled:?}",
+            f.params().p
+        );
+        assert!(t <= tol, "{name}: true tangential error {t:e} > {tol:e}");
+        assert!(((ev.energy - e) / e).abs() <= tol, "{name}");
+        assert!(sampled.rel_tangential <= 0.5 * tol, "{name}: {sampled:?}");
+        assert!(f.params().p >= 17, "{name}: p {}", f.params().p);
+        assert_eq!(f.tol(), Some(tol));
+        // Its evaluations are those of the far field at that degree.
+        let again = FarField::with_degree(pot, tol, f.params().p).unwrap();
+        assert_eq!(again.evaluate(&x).grad, ev.grad, "{name}");
+    }
+}

@@ -212,7 +212,10 @@ fn the_far_field_records_its_tolerance_and_the_error_measured_at_the_start() {
         ..Plan::default()
     };
     let mut ev = resolve(&p, pot, &set).unwrap();
-    let Sum::FarField { tol, auto, start } = ev.sum.clone() else {
+    let Sum::FarField {
+        tol, auto, start, ..
+    } = ev.sum.clone()
+    else {
         panic!("{:?}", ev.sum)
     };
     assert_eq!((tol, auto), (1e-6, false));
@@ -390,7 +393,9 @@ fn auto_takes_the_far_field_for_long_range_past_the_crossover() {
     assert!(set.len() >= unisphere::backend::farfield::crossover(&pot));
     let ev = resolve(&plan(Mode::Auto), pot, &set).unwrap();
     match &ev.sum {
-        Sum::FarField { tol, auto, start } => {
+        Sum::FarField {
+            tol, auto, start, ..
+        } => {
             assert_eq!((*tol, *auto), (1e-7, true));
             assert!(start.rel_tangential <= 1e-7, "{start:?}");
         }

@@ -38,7 +38,8 @@ pub struct OptimizeOptions {
     /// fast multipole method (cpu-f64-fmm: octree; solid harmonics for coulomb, Cartesian
     /// Taylor terms for the others; f64 on all cores) to a relative accuracy of --fmm-tol
     /// instead of over all pairs. The error it reaches is measured at the start against
-    /// exact sums at 256 sample points and printed. Measured: even with all pairs near
+    /// exact sums at 256 sample points and printed; where it is above half of --fmm-tol
+    /// the expansion degree p is raised (up to 3 more) and measured again. Measured: even with all pairs near
     /// N = 2·10⁴ (coulomb) and 1.5·10⁴ (riesz), about 5× faster at 10⁵ (BENCHMARKS.md);
     /// --cutoff auto takes it by itself past those N.
     #[arg(long, global = true)]
@@ -369,6 +370,7 @@ fn optimize_and_report(
         tol,
         auto,
         start: m,
+        ..
     } = &ev.sum
     {
         eprintln!(

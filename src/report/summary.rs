@@ -85,6 +85,9 @@ pub struct CutoffSummary {
 pub struct FarFieldSummary {
     /// The requested relative tangential-gradient error.
     pub tol: f64,
+    /// The expansions' degree: the tolerance's, or raised until the start's measured error
+    /// was within half of it.
+    pub p: usize,
     /// Whether a cutoff's `auto` chose it (a long-range potential past the crossover).
     pub auto: bool,
     /// Measured at the start against exact sums at `start.k` points.
@@ -166,9 +169,15 @@ impl RunSummary {
                     grad_all_pairs_max: end.map(|b| r.out.grad + b.rel_tangential),
                 });
             }
-            Sum::FarField { tol, auto, start } => {
+            Sum::FarField {
+                tol,
+                p,
+                auto,
+                start,
+            } => {
                 s.far_field = Some(FarFieldSummary {
                     tol: *tol,
+                    p: *p,
                     auto: *auto,
                     start: *start,
                     verified_by: v.by_far_field.map(|(tol, end)| FarFieldCheck { tol, end }),

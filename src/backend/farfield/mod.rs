@@ -88,6 +88,9 @@ pub const DEFAULT_TOL: f64 = 1e-8;
 /// The tightest tolerance: the Cartesian expansions' rounding floor is near 3e-10.
 pub const MIN_TOL: f64 = 1e-9;
 
+/// How many degrees [`FarField::made_good`] may add to the calibrated p.
+pub const MAX_RAISE: usize = 3;
+
 impl Params {
     /// The parameters for relative accuracy `tol` for `pot`: solid harmonics for Coulomb
     /// ([`Params::for_tol_coulomb`]), Cartesian terms for every other α ([`Params::for_tol`]).
@@ -104,16 +107,19 @@ impl Params {
         if !(tol.is_finite() && (MIN_TOL..=0.01).contains(&tol)) {
             return Err(FarFieldError::Tol(tol));
         }
-        // Measured on LP(·) at N = 10⁵ against all pairs (`farfield_bench`): at θ = 0.4
-        // with leaves of 160 the tangential error is 9.7e-5, 4.0e-7, 1.6e-7, 2.5e-8, 3.9e-9
-        // at p = 6, 11, 12, 14, 16: ≈ 0.042·0.364^p; the 0.084 keeps a factor 2 in hand for
-        // other sets. That θ and leaf were the fastest at 1e-8 of those swept (θ 0.25–0.6,
+        // Measured on LP(·) against all pairs (`farfield_bench`): at θ = 0.4 with leaves
+        // of 160 the tangential error at N = 10⁵ is 9.7e-5, 4.0e-7, 1.6e-7, 2.5e-8, 3.9e-9 at
+        // p = 6, 11, 12, 14, 16: ≈ 0.042·0.364^p. Other N fare worse, as the leaves fall
+        // differently: at p = 12, 14, 16, N = 30 012 gives 6.0e-7, 1.0e-7, 1.6e-8 and
+        // N = 300 002 gives 9.1e-7, 1.5e-7, 2.4e-8, up to 0.25·0.364^p. p is set for 0.5·0.364^p
+        // ≤ tol (a factor 2 in hand over the worst seen), and `FarField::made_good` raises it
+        // further where the start's measured error asks for it. That θ and leaf were the fastest at 1e-8 of those swept (θ 0.25–0.6,
         // leaves 48–192) with the O(p⁴) M2L, and still are, or within the noise, with the
         // O(p³) M2L by rotation and the symmetric near field (θ 0.4–0.6, p 12–20, leaves
         // 48–224 at N = 10⁵): the error grows fast with θ (θ = 0.5 needs p ≈ 20 for 2e-8),
         // and smaller leaves trade near pairs for as much M2L time.
         let theta: f64 = 0.4;
-        let p = ((tol / 0.084).ln() / 0.364f64.ln()).ceil().clamp(4.0, 24.0) as usize;
+        let p = ((tol / 0.5).ln() / 0.364f64.ln()).ceil().clamp(4.0, 24.0) as usize;
         Ok(Params {
             p,
             theta,
@@ -233,6 +239,54 @@ impl FarField {
     /// For relative accuracy `tol` (see [`Params::for_tol`]).
     pub fn new(pot: Potential, tol: f64) -> Result<FarField> {
         let mut f = FarField::with_params(pot, Params::for_potential(&pot, tol)?)?;
+        f.tol = Some(tol);
+        Ok(f)
+    }
+
+    /// [`FarField::new`] made good at `x`: its error is measured there at `k` sampled
+    /// targets, and while the sample's worst exceeds half of `tol` (a sample can miss the
+    /// worst point) p is raised one degree at a time, at most [`MAX_RAISE`] times: p's
+    /// calibration (see [`Params::for_tol_coulomb`]) is an envelope of the sets measured,
+    /// not a bound. Returns the far field, its evaluation at `x` and the error measured last.
+    pub fn made_good(
+        pot: Potential,
+        tol: f64,
+        x: &[f64],
+        k: usize,
+        stop: &StopFlag,
+    ) -> Result<(FarField, Evaluation, Sampled)> {
+        FarField::new(pot, tol)?.make_good(x, k, stop)
+    }
+
+    /// [`FarField::made_good`] from this far field's degree (its tolerance must be set).
+    pub fn make_good(
+        mut self,
+        x: &[f64],
+        k: usize,
+        stop: &StopFlag,
+    ) -> Result<(FarField, Evaluation, Sampled)> {
+        let tol = self.tol.expect("a far field made for a tolerance");
+        let first = self.params.p;
+        loop {
+            self.stop = stop.clone();
+            let ev = self.evaluate_stoppable(x)?;
+            let sampled = self.sample_error(x, &ev, k);
+            let p = self.params.p;
+            if sampled.rel_tangential <= 0.5 * tol || p >= 24 || p >= first + MAX_RAISE {
+                return Ok((self, ev, sampled));
+            }
+            self = FarField::with_degree(self.pot, tol, p + 1)?;
+        }
+    }
+
+    /// For `tol`, at degree `p` instead of the calibrated one (what [`FarField::made_good`]
+    /// raised it to).
+    pub fn with_degree(pot: Potential, tol: f64, p: usize) -> Result<FarField> {
+        let params = Params {
+            p,
+            ..Params::for_potential(&pot, tol)?
+        };
+        let mut f = FarField::with_params(pot, params)?;
         f.tol = Some(tol);
         Ok(f)
     }
