@@ -224,7 +224,10 @@ fn main() {
     }
     if let Some(path) = arg(&args, "--figure") {
         let mut p = Panel::new(
-            format!("energy + gradient, f64, {} threads", rayon::current_num_threads()),
+            format!(
+                "energy + gradient, f64, {} threads",
+                rayon::current_num_threads()
+            ),
             "N",
             "wall seconds per evaluation",
         );
