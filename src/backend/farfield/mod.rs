@@ -111,10 +111,11 @@ impl Params {
         // of 160 the tangential error at N = 10⁵ is 9.7e-5, 4.0e-7, 1.6e-7, 2.5e-8, 3.9e-9 at
         // p = 6, 11, 12, 14, 16: ≈ 0.042·0.364^p. Other N fare worse, as the leaves fall
         // differently: at p = 12, 14, 16, N = 30 012 gives 6.0e-7, 1.0e-7, 1.6e-8 and
-        // N = 300 002 gives 9.1e-7, 1.5e-7, 2.4e-8, up to 0.25·0.364^p. p is set for 0.5·0.364^p
-        // ≤ tol (a factor 2 in hand over the worst seen), and `FarField::made_good` raises it
-        // further where the start's measured error asks for it. That θ and leaf were the fastest at 1e-8 of those swept (θ 0.25–0.6,
-        // leaves 48–192) with the O(p⁴) M2L, and still are, or within the noise, with the
+        // N = 300 002 gives 9.1e-7, 1.5e-7, 2.4e-8, up to 0.25·0.364^p. p is set for
+        // 0.5·0.364^p ≤ tol (a factor 2 in hand over the worst seen), and
+        // `FarField::made_good` raises it further where the start's measured error asks for
+        // it. That θ and leaf were the fastest at 1e-8 of those swept (θ 0.25–0.6, leaves
+        // 48–192) with the O(p⁴) M2L, and still are, or within the noise, with the
         // O(p³) M2L by rotation and the symmetric near field (θ 0.4–0.6, p 12–20, leaves
         // 48–224 at N = 10⁵): the error grows fast with θ (θ = 0.5 needs p ≈ 20 for 2e-8),
         // and smaller leaves trade near pairs for as much M2L time.
