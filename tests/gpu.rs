@@ -100,17 +100,11 @@ fn gpu_matches_cpu_f64() {
 /// and its 2.9·10⁸ pair terms take half a minute there (32 768 took two minutes).
 #[test]
 fn gpu_large_n_matches_sampled_reference_rows() {
-    let probe = GpuBackend::new(
-        Potential::new(Kind::V3, Some(7.0), None, 1000).unwrap(),
-        &GpuOptions::default(),
-    )
-    .unwrap();
-    let n = if probe.info().device_type == "Cpu" {
+    let n = if common::software_gpu() {
         17_000
     } else {
         262_144
     };
-    drop(probe);
     let set = generate::random(n, 77).unwrap();
     let x = set.to_flat();
     let pot = Potential::new(Kind::V3, Some(7.0), None, n).unwrap();

@@ -554,13 +554,12 @@ fn class6_reference_cutoff_gpu_and_lanczos_poll_inside_an_evaluation() {
     // The GPU: the host waits for the device in slices of 50 ms, polling between them. The
     // evaluation must outlast the stop: 6000 points (3.6·10⁷ pair terms) take seconds on a
     // software adapter (lavapipe, ~10⁷ pairs/s), 400 000 take about a second on a hardware GPU.
-    let probe = Potential::new(Kind::V3, Some(7.0), None, 1000).unwrap();
-    let software = gpu::GpuBackend::new(probe, &gpu::GpuOptions::default())
-        .unwrap()
-        .info()
-        .device_type
-        == "Cpu";
-    let small = generate::random(if software { 6000 } else { 400_000 }, 6).unwrap();
+    let n = if common::software_gpu() {
+        6000
+    } else {
+        400_000
+    };
+    let small = generate::random(n, 6).unwrap();
     let xs = small.to_flat();
     let pot = Potential::new(Kind::V3, Some(7.0), None, small.len()).unwrap();
     let mut g = gpu::GpuBackend::new(pot, &gpu::GpuOptions::default()).unwrap();

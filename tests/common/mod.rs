@@ -94,6 +94,19 @@ pub fn sampled_row_error(
     (num / den).sqrt()
 }
 
+/// Whether the default GPU adapter is a software one (lavapipe in CI): tests that must outlast
+/// a stop or cross a chunk size their sets by it.
+pub fn software_gpu() -> bool {
+    use unisphere::backend::gpu::{GpuBackend, GpuOptions};
+    use unisphere::potential::{Kind, Potential};
+    let pot = Potential::new(Kind::V3, Some(7.0), None, 1000).unwrap();
+    GpuBackend::new(pot, &GpuOptions::default())
+        .unwrap()
+        .info()
+        .device_type
+        == "Cpu"
+}
+
 /// (size, member offsets) of the WGSL struct `name` in shader module `module`, by naga's
 /// layouter: what host structs that mirror it must match.
 pub fn wgsl_layout(module: &str, name: &str) -> (usize, Vec<u32>) {
