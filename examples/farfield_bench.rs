@@ -14,6 +14,7 @@ use std::io::Write;
 use std::time::Instant;
 use unisphere::backend::farfield::{FarField, Params};
 use unisphere::backend::kernel::{allpairs_f64, Isa};
+use unisphere::experiments::fit::log_log_slope;
 use unisphere::potential::{Kind, Potential};
 use unisphere::report::plot::{self, Figure, Layer, Mark, Panel, Scale, Series};
 use unisphere::sphere::{mean_norm, project_tangent};
@@ -233,16 +234,9 @@ fn main() {
         );
         (p.x_scale, p.y_scale) = (Scale::Log, Scale::Log);
         for (name, xs, ys) in series {
-            // The least-squares slope of log s against log N.
-            let k = xs.len() as f64;
-            let (lx, ly): (Vec<f64>, Vec<f64>) =
-                xs.iter().zip(&ys).map(|(x, y)| (x.ln(), y.ln())).unzip();
-            let (mx, my) = (lx.iter().sum::<f64>() / k, ly.iter().sum::<f64>() / k);
-            let sxy: f64 = lx.iter().zip(&ly).map(|(x, y)| (x - mx) * (y - my)).sum();
-            let sxx: f64 = lx.iter().map(|x| (x - mx) * (x - mx)).sum();
-            let label = match xs.len() > 1 {
-                true => format!("{name} (slope {:.2})", sxy / sxx),
-                false => name,
+            let label = match log_log_slope(&xs, &ys) {
+                Some(slope) => format!("{name} (slope {slope:.2})"),
+                None => name,
             };
             p.layers
                 .push(Layer::Series(Series::new(label, xs, ys, Mark::LinePoints)));

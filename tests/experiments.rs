@@ -7,7 +7,7 @@ use crate::common;
 
 use common::{run, stderr, tmp};
 use std::path::Path;
-use unisphere::experiments::fit::{fit, linear_inverse_sqrt, Model};
+use unisphere::experiments::fit::{fit, linear_inverse_sqrt, log_log_slope, Model};
 use unisphere::experiments::perturb::{displacements, perturb};
 use unisphere::experiments::sweep::{self, Grid};
 use unisphere::experiments::table;
@@ -346,6 +346,16 @@ fn inverse_sqrt_fit_is_the_closed_form() {
     // Too few distinct x, and non-finite data, are errors.
     assert!(fit(Model::Sigmoid, &[1.0, 1.0, 2.0], &[0.1, 0.1, 0.2]).is_err());
     assert!(fit(Model::InverseSqrt, &[1.0, f64::NAN], &[0.1, 0.2]).is_err());
+}
+
+/// The log-log slope of a power law is its exponent; one distinct x has none.
+#[test]
+fn log_log_slope_of_a_power_law() {
+    let x = [1e4, 3e4, 1e5, 1e6];
+    let y: Vec<f64> = x.iter().map(|v: &f64| 2e-7 * v.powf(1.03)).collect();
+    let s = log_log_slope(&x, &y).unwrap();
+    assert!((s - 1.03).abs() < 1e-12, "{s}");
+    assert_eq!(log_log_slope(&[5.0, 5.0], &[1.0, 2.0]), None);
 }
 
 /// `measure --types-hist`: ordered-pair counts over [0, 2] by pair type; every pair is

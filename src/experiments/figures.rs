@@ -810,16 +810,12 @@ pub fn qmc_slopes(points: &[QmcPoint]) -> Vec<(String, f64)> {
             let (x, y): (Vec<f64>, Vec<f64>) = points
                 .iter()
                 .filter(|p| p.family == f && p.wce > 0.0)
-                .map(|p| ((p.n as f64).ln(), p.wce.ln()))
+                .map(|p| (p.n as f64, p.wce))
                 .unzip();
-            let k = x.len() as f64;
-            if x.len() < 2 {
+            if x.is_empty() {
                 return None;
             }
-            let (mx, my) = (x.iter().sum::<f64>() / k, y.iter().sum::<f64>() / k);
-            let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
-            let sxy: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
-            (sxx > 0.0).then(|| (f.to_string(), sxy / sxx))
+            super::fit::log_log_slope(&x, &y).map(|s| (f.to_string(), s))
         })
         .collect()
 }

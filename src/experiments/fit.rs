@@ -137,15 +137,30 @@ fn ends(x: &[f64], y: &[f64]) -> (f64, f64) {
     (y[i], y[j])
 }
 
-/// The closed-form least-squares line y = a + c·t, t = 1/√x.
-pub fn linear_inverse_sqrt(x: &[f64], y: &[f64]) -> Vec<f64> {
-    let t: Vec<f64> = x.iter().map(|v| 1.0 / v.sqrt()).collect();
+/// The closed-form least-squares line y = a + c·t: (a, c), c = 0 where every t is equal.
+fn line(t: &[f64], y: &[f64]) -> (f64, f64) {
     let m = t.len() as f64;
     let (mt, my) = (t.iter().sum::<f64>() / m, y.iter().sum::<f64>() / m);
     let stt: f64 = t.iter().map(|v| (v - mt) * (v - mt)).sum();
     let sty: f64 = t.iter().zip(y).map(|(a, b)| (a - mt) * (b - my)).sum();
     let c = if stt > 0.0 { sty / stt } else { 0.0 };
-    vec![my - c * mt, c]
+    (my - c * mt, c)
+}
+
+/// The closed-form least-squares line y = a + c·t, t = 1/√x.
+pub fn linear_inverse_sqrt(x: &[f64], y: &[f64]) -> Vec<f64> {
+    let t: Vec<f64> = x.iter().map(|v| 1.0 / v.sqrt()).collect();
+    let (a, c) = line(&t, y);
+    vec![a, c]
+}
+
+/// The least-squares slope of ln y against ln x (the rate y ~ x^slope); None with fewer than
+/// two distinct x.
+pub fn log_log_slope(x: &[f64], y: &[f64]) -> Option<f64> {
+    let lx: Vec<f64> = x.iter().map(|v| v.ln()).collect();
+    let distinct = lx.iter().any(|&v| v != lx[0]);
+    let ly: Vec<f64> = y.iter().map(|v| v.ln()).collect();
+    distinct.then(|| line(&lx, &ly).1)
 }
 
 struct Problem<'a> {
