@@ -303,6 +303,47 @@ fn thomson_minimum_matches_all_pairs() {
     assert!(((b.energy - eb) / eb).abs() <= 1e-9);
 }
 
+/// P2M and L2P on lanes (what the FMM runs, 8 points at a time) give the bits of the
+/// scalar point-by-point forms, with partly filled batches: seeded random offsets, p 1–24.
+#[test]
+fn harmonic_lanes_match_the_scalar_forms_bit_for_bit() {
+    use unisphere::backend::farfield::expansion::{Lane, LANES};
+    use unisphere::backend::farfield::harmonic::Harmonic;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(33);
+    for p in [1, 2, 5, 9, 16, 24] {
+        let h = Harmonic::new(p);
+        let mut scratch = vec![0.0; h.shift_scratch()];
+        let mut lanes = vec![[0.0; LANES]; h.lanes_scratch()];
+        // A local with every coefficient nonzero (its m = 0 imaginary parts included).
+        let loc: Vec<f64> = (0..h.len()).map(|_| rng.random_range(-1.0..1.0)).collect();
+        for count in [LANES, 3, 1] {
+            let pts: Vec<[f64; 3]> = (0..count)
+                .map(|_| std::array::from_fn(|_| rng.random_range(-0.2..0.2)))
+                .collect();
+            let v: [Lane; 3] =
+                std::array::from_fn(|c| std::array::from_fn(|l| pts.get(l).map_or(0.0, |q| q[c])));
+            let (mut ms, mut ml) = (vec![0.0; h.len()], vec![0.0; h.len()]);
+            for q in &pts {
+                h.p2m(*q, &mut ms, &mut scratch);
+            }
+            h.p2m_lanes(&v, count, &mut ml, &mut lanes);
+            assert!(
+                ms.iter().zip(&ml).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "P2M p {p}"
+            );
+            assert!(ms.iter().any(|&a| a != 0.0 && a != count as f64));
+            let (pf, gf) = h.l2p_lanes(&loc, &v, &mut lanes);
+            for (l, q) in pts.iter().enumerate() {
+                let (ps, gs) = h.l2p(&loc, *q, &mut scratch);
+                assert_eq!(ps.to_bits(), pf[l].to_bits(), "L2P φ p {p} lane {l}");
+                for c in 0..3 {
+                    assert_eq!(gs[c].to_bits(), gf[c][l].to_bits(), "L2P ∇φ p {p} lane {l}");
+                }
+            }
+        }
+    }
+}
+
 /// The solid-harmonic chain P2M → M2M → M2L (on lanes) → L2L → L2P for 1/r against direct
 /// sums, seeded random clusters: the error falls geometrically with p to ~1e-14.
 #[test]

@@ -228,6 +228,124 @@ impl Harmonic {
         }
     }
 
+    /// [`Harmonic::regular`] at `LANES` offsets at once, each lane the same operations in
+    /// the same order (the same bits), I_0^0 = `w` (1 for a point, 0 for a padding lane).
+    #[inline(always)]
+    pub fn regular_lanes(p: usize, v: &[Lane; 3], w: &Lane, re: &mut [Lane], im: &mut [Lane]) {
+        let [x, y, z] = v;
+        let r2: Lane = std::array::from_fn(|l| x[l] * x[l] + y[l] * y[l] + z[l] * z[l]);
+        re[0] = *w;
+        im[0] = [0.0; LANES];
+        for m in 1..=p {
+            let (a, b) = (tri(m - 1, m - 1), tri(m, m));
+            let s = 1.0 / (2 * m) as f64;
+            let (ar, ai) = (re[a], im[a]);
+            re[b] = std::array::from_fn(|l| (ar[l] * x[l] - ai[l] * y[l]) * s);
+            im[b] = std::array::from_fn(|l| (ar[l] * y[l] + ai[l] * x[l]) * s);
+        }
+        for m in 0..p {
+            for n in m + 1..=p {
+                let inv = 1.0 / ((n - m) * (n + m)) as f64;
+                let a = tri(n - 1, m);
+                let c = (2 * n - 1) as f64;
+                let (ar, ai) = (re[a], im[a]);
+                let (mut vr, mut vi): (Lane, Lane) = (
+                    std::array::from_fn(|l| c * z[l] * ar[l]),
+                    std::array::from_fn(|l| c * z[l] * ai[l]),
+                );
+                if n >= m + 2 {
+                    let b = tri(n - 2, m);
+                    for l in 0..LANES {
+                        vr[l] -= r2[l] * re[b][l];
+                        vi[l] -= r2[l] * im[b][l];
+                    }
+                }
+                re[tri(n, m)] = vr.map(|v| v * inv);
+                im[tri(n, m)] = vi.map(|v| v * inv);
+            }
+        }
+    }
+
+    /// Scratch `Lane`s for [`Harmonic::p2m_lanes`] and [`Harmonic::l2p_lanes`].
+    pub fn lanes_scratch(&self) -> usize {
+        2 * self.nc
+    }
+
+    /// Adds the multipoles of unit charges at the offsets `v` (lanes `..count`; the others
+    /// ignored) in lane order: the same sums as [`Harmonic::p2m`] point by point.
+    #[inline(always)]
+    pub fn p2m_lanes(&self, v: &[Lane; 3], count: usize, mom: &mut [f64], scratch: &mut [Lane]) {
+        let nc = self.nc;
+        let (re, im) = scratch.split_at_mut(nc);
+        let w: Lane = std::array::from_fn(|l| if l < count { 1.0 } else { 0.0 });
+        Harmonic::regular_lanes(self.p, v, &w, re, im);
+        for t in 0..nc {
+            for l in 0..count {
+                mom[t] += re[t][l];
+                mom[nc + t] -= im[t][l];
+            }
+        }
+    }
+
+    /// [`Harmonic::l2p`] of the local `l` at `LANES` offsets at once (each lane the same
+    /// sums in the same order): (φ, ∇φ) per lane.
+    #[inline(always)]
+    pub fn l2p_lanes(&self, l: &[f64], u: &[Lane; 3], scratch: &mut [Lane]) -> (Lane, [Lane; 3]) {
+        let (p, nc) = (self.p, self.nc);
+        let (ire, iim) = scratch.split_at_mut(nc);
+        Harmonic::regular_lanes(p, u, &[1.0; LANES], ire, iim);
+        let (lr, li) = l.split_at(nc);
+        let zero = [0.0; LANES];
+        let (mut phi, mut gz, mut gr, mut gi) = (zero, zero, zero, zero);
+        for n in 0..=p {
+            let t0 = tri(n, 0);
+            let mut s = zero;
+            for m in 1..=n {
+                let t = t0 + m;
+                for k in 0..LANES {
+                    s[k] += lr[t] * ire[t][k] - li[t] * iim[t][k];
+                }
+            }
+            for k in 0..LANES {
+                phi[k] += lr[t0] * ire[t0][k];
+                phi[k] += 2.0 * s[k];
+            }
+            if n == 0 {
+                continue;
+            }
+            let u0 = tri(n - 1, 0);
+            let mut s = zero;
+            for m in 1..n {
+                for k in 0..LANES {
+                    s[k] += lr[t0 + m] * ire[u0 + m][k] - li[t0 + m] * iim[u0 + m][k];
+                }
+            }
+            for k in 0..LANES {
+                gz[k] += lr[t0] * ire[u0][k];
+                gz[k] += 2.0 * s[k];
+            }
+            // G's terms m = 2 − n ..= n, as `get` unfolds them: L_n^m by (−1)^m·conj(L_n^{−m})
+            // for m < 0, I_{n−1}^{m−1} by (−1)^{m−1}·conj(I_{n−1}^{1−m}) for m < 1.
+            for m in 2 - n as isize..=n as isize {
+                let (ar, ai) = get(lr, li, n, m);
+                let q = tri(n - 1, (m - 1).unsigned_abs());
+                let (sr, si) = if m >= 1 {
+                    (1.0, 1.0)
+                } else if (m - 1) % 2 == 0 {
+                    (1.0, -1.0)
+                } else {
+                    (-1.0, 1.0)
+                };
+                for k in 0..LANES {
+                    let (br, bi) = (sr * ire[q][k], si * iim[q][k]);
+                    gr[k] += ar * br - ai * bi;
+                    gi[k] += ar * bi + ai * br;
+                }
+            }
+        }
+        (phi, [gr, gi.map(|g| -g), gz])
+    }
+
     /// O_n^m(v) for n ≤ `p`, m ≥ 0 (v ≠ 0).
     pub fn irregular(p: usize, v: [f64; 3], re: &mut [f64], im: &mut [f64]) {
         let [x, y, z] = v;

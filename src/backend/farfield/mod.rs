@@ -398,6 +398,14 @@ impl FarField {
         self.tol
     }
 
+    /// Scratch `Lane`s for the solid harmonics' P2M and L2P by lanes (none for Taylor).
+    fn lanes_scratch(&self) -> Vec<Lane> {
+        match &self.scheme {
+            Scheme::Taylor(_) => Vec::new(),
+            Scheme::Harmonic(h) => vec![[0.0; LANES]; h.lanes_scratch()],
+        }
+    }
+
     /// A specific near-field kernel (tests compare them).
     pub fn set_isa(&mut self, isa: Isa) -> Result<()> {
         if !isa.available() {
@@ -531,25 +539,26 @@ impl FarField {
                 .par_chunks_mut(nt)
                 .enumerate()
                 .for_each_init(
-                    || vec![0.0; self.scheme.scratch()],
-                    |u, (k, m)| {
+                    || (vec![0.0; self.scheme.scratch()], self.lanes_scratch()),
+                    |(u, ul), (k, m)| {
                         if stop.is_set() {
                             return;
                         }
                         let nd = &tree.nodes[a + k];
                         if nd.leaf() {
-                            for p in nd.start as usize..nd.end as usize {
-                                let y = xs.point(p);
-                                match &self.scheme {
-                                    Scheme::Taylor(t) => {
+                            let (s, e) = (nd.start as usize, nd.end as usize);
+                            match &self.scheme {
+                                Scheme::Taylor(t) => {
+                                    for p in s..e {
+                                        let y = xs.point(p);
                                         t.powers([0, 1, 2].map(|c| nd.center[c] - y[c]), u);
                                         for (mi, ui) in m.iter_mut().zip(u.iter()) {
                                             *mi += ui;
                                         }
                                     }
-                                    Scheme::Harmonic(h) => {
-                                        h.p2m([0, 1, 2].map(|c| y[c] - nd.center[c]), m, u)
-                                    }
+                                }
+                                Scheme::Harmonic(h) => {
+                                    p2m_leaf(self.isa, h, xs, s, e, nd.center, m, ul)
                                 }
                             }
                         } else {
@@ -785,27 +794,30 @@ impl FarField {
             rg = d;
         }
         parts.into_par_iter().for_each_init(
-            || vec![0.0; self.scheme.scratch()],
-            |u, (l, ph, gr)| {
+            || (vec![0.0; self.scheme.scratch()], self.lanes_scratch()),
+            |(u, ul), (l, ph, gr)| {
                 if stop.is_set() {
                     return;
                 }
                 let nd = &tree.nodes[l as usize];
                 let (s, e) = (nd.start as usize, nd.end as usize);
                 let lo = &loc[l as usize * nt..(l as usize + 1) * nt];
-                for k in 0..e - s {
-                    let y = xs.point(s + k);
-                    let v = [0, 1, 2].map(|c| y[c] - nd.center[c]);
-                    let (pf, gf) = match &self.scheme {
-                        Scheme::Taylor(t) => t.l2p(lo, v, u),
-                        Scheme::Harmonic(h) => {
-                            let (pf, gf) = h.l2p(lo, v, u);
-                            (self.c * pf, gf.map(|g| self.c * g))
+                // The far field's (φ, ∇φ) into ph, gr, then the near field's added.
+                match &self.scheme {
+                    Scheme::Taylor(t) => {
+                        for k in 0..e - s {
+                            let y = xs.point(s + k);
+                            (ph[k], gr[k]) = t.l2p(lo, [0, 1, 2].map(|c| y[c] - nd.center[c]), u);
                         }
-                    };
-                    ph[k] = self.near.scale * pn[s + k] + pf;
+                    }
+                    Scheme::Harmonic(h) => {
+                        l2p_leaf(self.isa, h, self.c, lo, xs, s, nd.center, ph, gr, ul)
+                    }
+                }
+                for k in 0..e - s {
+                    ph[k] += self.near.scale * pn[s + k];
                     for c in 0..3 {
-                        gr[k][c] = self.near.grad_scale * gn[s + k][c] + gf[c];
+                        gr[k][c] += self.near.grad_scale * gn[s + k][c];
                     }
                 }
             },
@@ -1004,6 +1016,59 @@ fn m2l_node_harmonic(
     for t in 0..nc {
         l[t] += acc_r[t].iter().sum::<f64>() * scale[t];
         l[nc + t] += acc_i[t].iter().sum::<f64>() * scale[t];
+    }
+}
+
+multiversion! {
+    /// P2M of a leaf's points `s..e` (positions) about `center`, `LANES` at a time,
+    /// compiled for `isa`'s features.
+    fn p2m_leaf(
+        h: &Harmonic,
+        xs: &Coords,
+        s: usize,
+        e: usize,
+        center: [f64; 3],
+        mom: &mut [f64],
+        scratch: &mut [Lane],
+    ) {
+        for j in (s..e).step_by(LANES) {
+            let count = (e - j).min(LANES);
+            let v: [Lane; 3] = std::array::from_fn(|c| {
+                std::array::from_fn(|l| if l < count { xs.c[c][j + l] - center[c] } else { 0.0 })
+            });
+            h.p2m_lanes(&v, count, mom, scratch);
+        }
+    }
+}
+
+multiversion! {
+    /// L2P of the local `lo` (times the kernel's constant `c`) at the leaf's points from
+    /// position `s` about `center`, into `ph`, `gr` (one entry per point), `LANES` at a
+    /// time, compiled for `isa`'s features.
+    fn l2p_leaf(
+        h: &Harmonic,
+        c: f64,
+        lo: &[f64],
+        xs: &Coords,
+        s: usize,
+        center: [f64; 3],
+        ph: &mut [f64],
+        gr: &mut [[f64; 3]],
+        scratch: &mut [Lane],
+    ) {
+        let len = ph.len();
+        for k0 in (0..len).step_by(LANES) {
+            let count = (len - k0).min(LANES);
+            // Padding lanes at the centre (offset 0): finite, and never written out.
+            let v: [Lane; 3] = std::array::from_fn(|d| {
+                std::array::from_fn(|l| if l < count { xs.c[d][s + k0 + l] - center[d] } else { 0.0 })
+            });
+            let (pf, gf) = h.l2p_lanes(lo, &v, scratch);
+            for l in 0..count {
+                ph[k0 + l] = c * pf[l];
+                gr[k0 + l] = [0, 1, 2].map(|d| c * gf[d][l]);
+            }
+        }
     }
 }
 
