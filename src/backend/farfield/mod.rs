@@ -7,7 +7,7 @@
 //!   r_T + r_S < θ·d (radii about each box's own points, which on the sphere are far
 //!   tighter than the box).
 //! * Coulomb (α = 1): solid-harmonic multipole and local expansions of degree p
-//!   ([`harmonic`]), θ = 0.4, M2L by rotation to the z axis (O(p³)). Any other α:
+//!   ([`harmonic`]), θ = 0.45, M2L by rotation to the z axis (O(p³)). Any other α:
 //!   Cartesian Taylor expansions of order p ([`expansion`]), θ = 0.25 (as accurate at equal
 //!   p, but O(p⁶) per M2L, rounding near 3e-10).
 //! * The near field (leaf pairs that fail the test) on the f64 SIMD pair terms of
@@ -93,6 +93,13 @@ pub const MAX_RAISE: usize = 3;
 /// The highest degree.
 pub const MAX_P: usize = 24;
 
+/// Solid harmonics' opening angle and leaf size (see [`Params::for_tol_coulomb`]).
+pub const COULOMB_THETA: f64 = 0.45;
+pub const COULOMB_LEAF: usize = 256;
+/// Their worst tangential error measured is COULOMB_WORST·COULOMB_FALL^p.
+const COULOMB_WORST: f64 = 0.066;
+const COULOMB_FALL: f64 = 0.431;
+
 impl Params {
     /// The parameters for relative accuracy `tol` for `pot`: solid harmonics for Coulomb
     /// ([`Params::for_tol_coulomb`]), Cartesian terms for every other α ([`Params::for_tol`]).
@@ -104,31 +111,27 @@ impl Params {
         }
     }
 
-    /// Solid harmonics (1/r): θ = 0.4, leaves of 160, p from the tolerance.
+    /// Solid harmonics (1/r): θ = [`COULOMB_THETA`], leaves of [`COULOMB_LEAF`], p from the
+    /// tolerance.
     pub fn for_tol_coulomb(tol: f64) -> std::result::Result<Params, FarFieldError> {
         if !(tol.is_finite() && (MIN_TOL..=0.01).contains(&tol)) {
             return Err(FarFieldError::Tol(tol));
         }
-        // Measured on LP(·) against all pairs (`farfield_bench`): at θ = 0.4 with leaves
-        // of 160 the tangential error at N = 10⁵ is 9.7e-5, 4.0e-7, 1.6e-7, 2.5e-8, 3.9e-9 at
-        // p = 6, 11, 12, 14, 16: ≈ 0.042·0.364^p. Other N fare worse, as the leaves fall
-        // differently: at p = 12, 14, 16, N = 30 012 gives 6.0e-7, 1.0e-7, 1.6e-8 and
-        // N = 300 002 gives 9.1e-7, 1.5e-7, 2.4e-8, up to 0.25·0.364^p. p is set for
-        // 0.5·0.364^p ≤ tol (a factor 2 in hand over the worst seen), and
-        // `FarField::made_good` raises it further where the start's measured error asks for
-        // it. That θ and leaf were the fastest at 1e-8 of those swept (θ 0.25–0.6, leaves
-        // 48–192) with the O(p⁴) M2L, and still are, or within the noise, with the
-        // O(p³) M2L by rotation and the symmetric near field (θ 0.4–0.6, p 12–20, leaves
-        // 48–224 at N = 10⁵): the error grows fast with θ (θ = 0.5 needs p ≈ 20 for 2e-8),
-        // and smaller leaves trade near pairs for as much M2L time.
-        let theta: f64 = 0.4;
-        let p = ((tol / 0.5).ln() / 0.364f64.ln())
+        // Measured on LP(·) against all pairs (`farfield_bench --sweep`, N = 3·10⁴–10⁶, p
+        // 14–20): at θ = 0.45 with leaves of 256 the worst tangential error over N is
+        // ≈ 0.066·0.431^p, at N = 10⁶ (2.1e-7 at p = 15; N = 10⁵ gives 1.4e-8 at p = 16).
+        // p is set for that worst case ≤ tol, and `FarField::made_good` raises it where the
+        // start's measured error asks for it. With P2M and L2P on lanes this θ and leaf
+        // beat θ = 0.4 with leaves of 160 (the choice before, 0.46·0.364^p at 10⁶) by
+        // ≈ 20 % at equal error; θ = 0.5 falls to 1e-7 at N = 3·10⁵ even at p = 18, and
+        // smaller leaves trade near pairs for as much M2L time.
+        let p = ((tol / COULOMB_WORST).ln() / COULOMB_FALL.ln())
             .ceil()
             .clamp(4.0, MAX_P as f64) as usize;
         Ok(Params {
             p,
-            theta,
-            leaf: 160,
+            theta: COULOMB_THETA,
+            leaf: COULOMB_LEAF,
             adaptive: false,
         })
     }
@@ -169,9 +172,9 @@ impl Params {
 /// * against exact sums at `k` evenly spaced targets: exact, but a sample misses the worst
 ///   points where they are few (at N = 300 002 on LP the sample saw 1/25 of the true maximum);
 /// * against a reference evaluation at `reference_p` degrees, at every target: the
-///   truncation error falls by ≈ 0.364 per degree (solid harmonics; 0.25 for the Cartesian
-///   terms), so the reference's own error is ≈ 5 % of the evaluation's and the difference
-///   is the evaluation's error at every point, to that 5 %. Where [`MAX_P`] leaves fewer
+///   truncation error falls by ≈ 0.431 per degree (solid harmonics; 0.25 for the Cartesian
+///   terms), so the reference's own error is ≈ 8 % of the evaluation's (6 % for the
+///   Cartesian terms) and the difference is the evaluation's error at every point, to that. Where [`MAX_P`] leaves fewer
 ///   degrees the difference is scaled up by 1/(1 − ρ^(rp − p)); at `MAX_P` itself there is
 ///   no reference and only the sample. Near the Cartesian terms' rounding floor (≈ 3e-10)
 ///   the reference's own error is no longer small.
@@ -833,7 +836,7 @@ impl FarField {
         let (sampled_tangential, sampled_energy) = self.sample_error(x, ev, k);
         // Degrees above p for the reference, and the truncation error's fall per degree.
         let (step, rho) = match self.scheme {
-            Scheme::Harmonic(_) => (3, 0.364f64),
+            Scheme::Harmonic(_) => (3, COULOMB_FALL),
             Scheme::Taylor(_) => (2, 0.25),
         };
         let rp = (self.params.p + step).min(MAX_P);
