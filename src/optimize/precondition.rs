@@ -125,15 +125,20 @@ impl Laplacian {
                     {
                         let i = t * CHUNK + k;
                         let js = &self.nbrs[self.offsets[i]..self.offsets[i + 1]];
-                        for c3 in 0..3 {
-                            let di = d_ref[3 * i + c3];
-                            let mut pd = c * di;
-                            for &j in js {
-                                pd += di - d_ref[3 * j as usize + c3];
+                        let di: [f64; 3] = d_ref[3 * i..3 * i + 3].try_into().unwrap();
+                        let mut pd = di.map(|v| c * v);
+                        // Each neighbour's three coordinates in one load (per coordinate
+                        // the same sum, in the same order, as one coordinate at a time).
+                        for &j in js {
+                            let dj = &d_ref[3 * j as usize..3 * j as usize + 3];
+                            for c3 in 0..3 {
+                                pd[c3] += di[c3] - dj[c3];
                             }
-                            z[c3] += di;
-                            r[c3] -= pd;
-                            next[c3] = a * di + b * r[c3];
+                        }
+                        for c3 in 0..3 {
+                            z[c3] += di[c3];
+                            r[c3] -= pd[c3];
+                            next[c3] = a * di[c3] + b * r[c3];
                         }
                     }
                 });
