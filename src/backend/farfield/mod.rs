@@ -174,8 +174,8 @@ impl Params {
 /// * against a reference evaluation at `reference_p` degrees, at every target: the
 ///   truncation error falls by ≈ 0.431 per degree (solid harmonics; 0.25 for the Cartesian
 ///   terms), so the reference's own error is ≈ 8 % of the evaluation's (6 % for the
-///   Cartesian terms) and the difference is the evaluation's error at every point, to that. Where [`MAX_P`] leaves fewer
-///   degrees the difference is scaled up by 1/(1 − ρ^(rp − p)); at `MAX_P` itself there is
+///   Cartesian terms) and the difference is the evaluation's error at every point, to that.
+///   Where [`MAX_P`] leaves fewer degrees the difference is scaled up by 1/(1 − ρ^(rp − p)); at `MAX_P` itself there is
 ///   no reference and only the sample. Near the Cartesian terms' rounding floor (≈ 3e-10)
 ///   the reference's own error is no longer small.
 ///
@@ -1022,6 +1022,21 @@ fn m2l_node_harmonic(
     }
 }
 
+/// The offsets from `center` of the points at positions `j..j + count` on lanes; the lanes
+/// past `count` at offset 0 (finite, and ignored by the callers).
+#[inline(always)]
+fn offsets(xs: &Coords, j: usize, count: usize, center: [f64; 3]) -> [Lane; 3] {
+    std::array::from_fn(|c| {
+        std::array::from_fn(|l| {
+            if l < count {
+                xs.c[c][j + l] - center[c]
+            } else {
+                0.0
+            }
+        })
+    })
+}
+
 multiversion! {
     /// P2M of a leaf's points `s..e` (positions) about `center`, `LANES` at a time,
     /// compiled for `isa`'s features.
@@ -1036,10 +1051,7 @@ multiversion! {
     ) {
         for j in (s..e).step_by(LANES) {
             let count = (e - j).min(LANES);
-            let v: [Lane; 3] = std::array::from_fn(|c| {
-                std::array::from_fn(|l| if l < count { xs.c[c][j + l] - center[c] } else { 0.0 })
-            });
-            h.p2m_lanes(&v, count, mom, scratch);
+            h.p2m_lanes(&offsets(xs, j, count, center), count, mom, scratch);
         }
     }
 }
@@ -1062,11 +1074,7 @@ multiversion! {
         let len = ph.len();
         for k0 in (0..len).step_by(LANES) {
             let count = (len - k0).min(LANES);
-            // Padding lanes at the centre (offset 0): finite, and never written out.
-            let v: [Lane; 3] = std::array::from_fn(|d| {
-                std::array::from_fn(|l| if l < count { xs.c[d][s + k0 + l] - center[d] } else { 0.0 })
-            });
-            let (pf, gf) = h.l2p_lanes(lo, &v, scratch);
+            let (pf, gf) = h.l2p_lanes(lo, &offsets(xs, s + k0, count, center), scratch);
             for l in 0..count {
                 ph[k0 + l] = c * pf[l];
                 gr[k0 + l] = [0, 1, 2].map(|d| c * gf[d][l]);
