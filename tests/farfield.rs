@@ -254,6 +254,52 @@ fn small_sets_and_every_kernel() {
     }
 }
 
+/// The near field's own pair terms (one leaf holds every point, so all pairs are near):
+/// integer α, the half-integer kernels (α = ½, 1½, 2½: y^⌊α⌋·rsqrt(r)) and the general
+/// path, on every ISA, against the all-pairs f64 sum to 1e-13 (seeded random points).
+#[test]
+fn near_field_pair_terms_match_all_pairs() {
+    let n = 600;
+    let x = generate::random(n, 91).unwrap().to_flat();
+    for pot in [
+        coulomb(n),
+        riesz(0.5, n),
+        riesz(1.5, n),
+        riesz(0.7, n),
+        Potential::new(Kind::V1, Some(2.5), None, n).unwrap(),
+        Potential::new(Kind::V1, Some(2.0), None, n).unwrap(),
+    ] {
+        let mut g = vec![0.0; x.len()];
+        let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
+        for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
+            if !isa.available() {
+                continue;
+            }
+            let params = Params {
+                p: 4,
+                theta: 0.25,
+                leaf: 4096,
+                adaptive: false,
+            };
+            let mut f = FarField::with_params(pot, params).unwrap();
+            f.set_isa(isa).unwrap();
+            let ev = f.evaluate(&x);
+            let de = ((ev.energy - e) / e).abs();
+            let dg = ev
+                .grad
+                .iter()
+                .zip(&g)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                / g.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            assert!(
+                de < 1e-13 && dg < 1e-13,
+                "{pot} {isa:?}: energy {de:e}, gradient {dg:e}"
+            );
+        }
+    }
+}
+
 #[test]
 fn rejects_what_it_cannot_do() {
     let pot = coulomb(100);

@@ -5,7 +5,7 @@
 
 use crate::backend::kernel::allpairs_f64::{self, Consts, IOTA};
 use crate::backend::kernel::lanes64::{self, F64Lanes};
-use crate::backend::kernel::{multiversion, Isa};
+use crate::backend::kernel::{multiversion, pow_int, Isa};
 use crate::potential::Potential;
 
 /// Lanes past the last point: vector loads near the end read these (masked off).
@@ -42,7 +42,10 @@ impl Coords {
 #[derive(Clone, Copy)]
 pub struct NearConsts {
     k: Consts,
+    /// α's own kernel: α itself for α = 1, 2, 3; with `half`, α = int_alpha + ½; else 0 (the
+    /// general path).
     int_alpha: u32,
+    half: bool,
     /// V = scale·w
     pub scale: f64,
     /// ∇_i V = grad_scale · s · (x_i − x_j)
@@ -61,17 +64,65 @@ impl NearConsts {
         } else {
             0
         };
-        let scale = if int_alpha > 0 {
-            sc.scale * sc.unit.powi(int_alpha as i32)
+        // α = ½, 1½, 2½ (Riesz s = 0.5 and 1.5 among them): r^−α = y^⌊α⌋·rsqrt(r), with
+        // no log2 or exp2 (the general path's cost).
+        let half = int_alpha == 0 && k.shift == 0.0 && [0.5, 1.5, 2.5].contains(&sc.alpha);
+        let (int_alpha, scale) = if half {
+            (sc.alpha.floor() as u32, sc.scale * sc.unit.powf(sc.alpha))
+        } else if int_alpha > 0 {
+            (int_alpha, sc.scale * sc.unit.powi(int_alpha as i32))
         } else {
-            sc.scale
+            (0, sc.scale)
         };
         NearConsts {
             k,
             int_alpha,
+            half,
             scale,
             grad_scale: -scale * sc.alpha,
         }
+    }
+}
+
+/// x_i − x_j for the sources j..j + N (no closures: the hot loops must inline whole, and
+/// `[_; 3].map` closures were left out of line once the kernels multiplied).
+#[inline(always)]
+unsafe fn diff<L: F64Lanes>(ptr: &[*const f64; 3], xi: &[L; 3], j: usize) -> [L; 3] {
+    [
+        L::sub(xi[0], L::load(ptr[0].add(j))),
+        L::sub(xi[1], L::load(ptr[1].add(j))),
+        L::sub(xi[2], L::load(ptr[2].add(j))),
+    ]
+}
+
+/// Point i's coordinates on every lane.
+#[inline(always)]
+unsafe fn splat3<L: F64Lanes>(ptr: &[*const f64; 3], i: usize) -> [L; 3] {
+    [
+        L::splat(*ptr[0].add(i)),
+        L::splat(*ptr[1].add(i)),
+        L::splat(*ptr[2].add(i)),
+    ]
+}
+
+/// w = r^−α (the kernel's, unscaled: see [`NearConsts`]) and s = w/r² from r²: with HALF,
+/// α = A + ½ as y^A·rsqrt(r²·y) (y = 1/r); else the all-pairs terms (A > 0 integer α, A = 0
+/// the general path).
+#[inline(always)]
+unsafe fn terms<L: F64Lanes, const A: u32, const HALF: bool>(k: Consts, r2: L) -> (L, L) {
+    if HALF {
+        let y = L::rsqrt(r2);
+        let y2 = L::mul(y, y);
+        let h = L::rsqrt(L::mul(r2, y));
+        let w = if A == 0 {
+            h
+        } else {
+            L::mul(pow_int::<L, A>(y, y2), h)
+        };
+        (w, L::mul(w, y2))
+    } else {
+        let (_, w, s) = allpairs_f64::terms::<L, false, A>(k, r2);
+        (w, s)
     }
 }
 
@@ -79,7 +130,7 @@ impl NearConsts {
 /// ascending), every pair with j ≠ i: adds Σ w to `phi[i − t0]` and Σ s·(x_i − x_j) to
 /// `g[i − t0]` (unscaled: see [`NearConsts`]).
 #[inline(always)]
-unsafe fn rows<L: F64Lanes, const A: u32>(
+unsafe fn rows<L: F64Lanes, const A: u32, const HALF: bool>(
     xs: &Coords,
     k: Consts,
     (t0, t1): (usize, usize),
@@ -89,16 +140,16 @@ unsafe fn rows<L: F64Lanes, const A: u32>(
 ) {
     let ptr = [0, 1, 2].map(|c| xs.c[c].as_ptr());
     for i in t0..t1 {
-        let xi = [0, 1, 2].map(|c| L::splat(*ptr[c].add(i)));
+        let xi = splat3::<L>(&ptr, i);
         let fi = i as f64;
         let (mut acc_e, mut acc_g) = (L::splat(0.0), [L::splat(0.0); 3]);
         for &(s0, s1) in src {
             let (s0, s1) = (s0 as usize, s1 as usize);
             let mut j = s0;
             while j < s1 {
-                let d = [0, 1, 2].map(|c| L::sub(xi[c], L::load(ptr[c].add(j))));
+                let d = diff(&ptr, &xi, j);
                 let r2 = L::fma(d[0], d[0], L::fma(d[1], d[1], L::mul(d[2], d[2])));
-                let (_, mut w, mut s) = allpairs_f64::terms::<L, false, A>(k, r2);
+                let (mut w, mut s) = terms::<L, A, HALF>(k, r2);
                 // i inside this vector and this range (else the range's end masks).
                 let has_i = j <= i && i < (j + L::N).min(s1);
                 if has_i || j + L::N > s1 {
@@ -136,16 +187,16 @@ unsafe fn rows<L: F64Lanes, const A: u32>(
 /// w, s and x_i − x_j of one target against the sources j..j + N, lanes past s1 masked
 /// (in the vector `last`, the one holding s1 − 1).
 #[inline(always)]
-unsafe fn pair<L: F64Lanes, const A: u32>(
+unsafe fn pair<L: F64Lanes, const A: u32, const HALF: bool>(
     ptr: [*const f64; 3],
     k: Consts,
     xi: &[L; 3],
     j: usize,
     (last, s1): (usize, usize),
 ) -> (L, L, [L; 3]) {
-    let d = [0, 1, 2].map(|c| L::sub(xi[c], L::load(ptr[c].add(j))));
+    let d = diff(&ptr, xi, j);
     let r2 = L::fma(d[0], d[0], L::fma(d[1], d[1], L::mul(d[2], d[2])));
-    let (_, mut w, mut s) = allpairs_f64::terms::<L, false, A>(k, r2);
+    let (mut w, mut s) = terms::<L, A, HALF>(k, r2);
     if j == last {
         let idx = L::add(L::splat(j as f64), L::load(IOTA.as_ptr()));
         let (lo, hi) = (L::splat(j as f64 - 0.5), L::splat(s1 as f64 - 0.5));
@@ -161,7 +212,7 @@ unsafe fn pair<L: F64Lanes, const A: u32>(
 /// `[0..m]`, then x, y, z at `[m..2m]`, …; m ≥ s1 − s0 rounded up to 8), unscaled.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-unsafe fn block<L: F64Lanes, const A: u32>(
+unsafe fn block<L: F64Lanes, const A: u32, const HALF: bool>(
     xs: &Coords,
     k: Consts,
     (t0, t1): (usize, usize),
@@ -178,14 +229,14 @@ unsafe fn block<L: F64Lanes, const A: u32>(
     // Two targets at a time share the sources' loads and their buffer's loads and stores.
     let mut i = t0;
     while i + 1 < t1 {
-        let xa = [0, 1, 2].map(|c| L::splat(*ptr[c].add(i)));
-        let xb = [0, 1, 2].map(|c| L::splat(*ptr[c].add(i + 1)));
+        let xa = splat3::<L>(&ptr, i);
+        let xb = splat3::<L>(&ptr, i + 1);
         let (mut ea, mut ga) = (L::splat(0.0), [L::splat(0.0); 3]);
         let (mut eb, mut gb) = (L::splat(0.0), [L::splat(0.0); 3]);
         let mut j = s0;
         while j < s1 {
-            let (wa, sa, da) = pair::<L, A>(ptr, k, &xa, j, (last, s1));
-            let (wb, sb, db) = pair::<L, A>(ptr, k, &xb, j, (last, s1));
+            let (wa, sa, da) = pair::<L, A, HALF>(ptr, k, &xa, j, (last, s1));
+            let (wb, sb, db) = pair::<L, A, HALF>(ptr, k, &xb, j, (last, s1));
             ea = L::add(ea, wa);
             eb = L::add(eb, wb);
             let o = j - s0;
@@ -208,11 +259,11 @@ unsafe fn block<L: F64Lanes, const A: u32>(
         i += 2;
     }
     if i < t1 {
-        let xi = [0, 1, 2].map(|c| L::splat(*ptr[c].add(i)));
+        let xi = splat3::<L>(&ptr, i);
         let (mut acc_e, mut acc_g) = (L::splat(0.0), [L::splat(0.0); 3]);
         let mut j = s0;
         while j < s1 {
-            let (w, s, d) = pair::<L, A>(ptr, k, &xi, j, (last, s1));
+            let (w, s, d) = pair::<L, A, HALF>(ptr, k, &xi, j, (last, s1));
             acc_e = L::add(acc_e, w);
             let o = j - s0;
             let q = bp.add(o);
@@ -244,11 +295,14 @@ multiversion! {
         bs: &mut [f64],
         m: usize,
     ), lanes L in lanes64 {
-        match nc.int_alpha {
-            1 => block::<L, 1>(xs, nc.k, t, s, phi, g, bs, m),
-            2 => block::<L, 2>(xs, nc.k, t, s, phi, g, bs, m),
-            3 => block::<L, 3>(xs, nc.k, t, s, phi, g, bs, m),
-            _ => block::<L, 0>(xs, nc.k, t, s, phi, g, bs, m),
+        match (nc.int_alpha, nc.half) {
+            (0, true) => block::<L, 0, true>(xs, nc.k, t, s, phi, g, bs, m),
+            (1, true) => block::<L, 1, true>(xs, nc.k, t, s, phi, g, bs, m),
+            (2, true) => block::<L, 2, true>(xs, nc.k, t, s, phi, g, bs, m),
+            (1, _) => block::<L, 1, false>(xs, nc.k, t, s, phi, g, bs, m),
+            (2, _) => block::<L, 2, false>(xs, nc.k, t, s, phi, g, bs, m),
+            (3, _) => block::<L, 3, false>(xs, nc.k, t, s, phi, g, bs, m),
+            _ => block::<L, 0, false>(xs, nc.k, t, s, phi, g, bs, m),
         }
     }
 }
@@ -291,11 +345,14 @@ multiversion! {
         phi: &mut [f64],
         g: &mut [[f64; 3]],
     ), lanes L in lanes64 {
-        match nc.int_alpha {
-            1 => rows::<L, 1>(xs, nc.k, t, src, phi, g),
-            2 => rows::<L, 2>(xs, nc.k, t, src, phi, g),
-            3 => rows::<L, 3>(xs, nc.k, t, src, phi, g),
-            _ => rows::<L, 0>(xs, nc.k, t, src, phi, g),
+        match (nc.int_alpha, nc.half) {
+            (0, true) => rows::<L, 0, true>(xs, nc.k, t, src, phi, g),
+            (1, true) => rows::<L, 1, true>(xs, nc.k, t, src, phi, g),
+            (2, true) => rows::<L, 2, true>(xs, nc.k, t, src, phi, g),
+            (1, _) => rows::<L, 1, false>(xs, nc.k, t, src, phi, g),
+            (2, _) => rows::<L, 2, false>(xs, nc.k, t, src, phi, g),
+            (3, _) => rows::<L, 3, false>(xs, nc.k, t, src, phi, g),
+            _ => rows::<L, 0, false>(xs, nc.k, t, src, phi, g),
         }
     }
 }
