@@ -79,7 +79,7 @@ pub(super) fn minimize(
     let pre = opts
         .precondition
         .applies(n)
-        .then(|| Laplacian::new(&x, spacing));
+        .then(|| Laplacian::new(&x, spacing, run.backend.potential().alpha));
     let mut m_dg = vec![0.0; if pre.is_some() { dim } else { 0 }];
     // v ← T·M·T·v with T the tangent projector at x: symmetric and positive semidefinite in
     // R^{3N} (M alone is, but the vectors of the recursion are not tangent).

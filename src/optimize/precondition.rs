@@ -21,8 +21,14 @@ const REACH: f64 = 1.4;
 /// ~D², so waves down to ~1/D of the longest-to-shortest range are preconditioned; what is
 /// left grows as N/D² in condition number. D ∝ N^¼ balances steps against the cost of a
 /// step (measured, LP(58,58): D = 12, 16, 24, 40, 56 → 80, 69, 58, 55, 58 steps, 24 fastest).
-fn degree(n: usize) -> usize {
-    ((24.0 * (n as f64 / 1e5).powf(0.25)).round() as usize).clamp(12, 64)
+/// Long range (α ≤ 1: Coulomb, Riesz s ≤ 1) wants half that degree: its long waves are
+/// softer than the Laplacian's k² (∝ k for Coulomb), so a larger shift c = top/D² fits
+/// them better. Measured, Thomson from LP(58,58) at `--fmm-tol 1e-7`: D = 6, 8, 12, 16, 24,
+/// 40, 64 → 120, 112, 92, 95, 120, 142, 182 steps (50 s at 12 against 69.5 s at 24). The N^¼
+/// growth is V3's, not measured for Coulomb past 10⁵.
+fn degree(n: usize, alpha: f64) -> usize {
+    let base = if alpha <= 1.0 { 12.0 } else { 24.0 };
+    ((base * (n as f64 / 1e5).powf(0.25)).round() as usize).clamp(12, 64)
 }
 /// Points per parallel task of a pass.
 const CHUNK: usize = 2048;
@@ -38,8 +44,9 @@ pub struct Laplacian {
 }
 
 impl Laplacian {
-    /// The graph of the points `x` (flat, 3N, unit vectors) joined within REACH·`spacing`.
-    pub fn new(x: &[f64], spacing: f64) -> Laplacian {
+    /// The graph of the points `x` (flat, 3N, unit vectors) joined within REACH·`spacing`,
+    /// for a potential of exponent `alpha` (see [`degree`]).
+    pub fn new(x: &[f64], spacing: f64, alpha: f64) -> Laplacian {
         let n = x.len() / 3;
         let reach = REACH * spacing;
         let grid = CellGrid::new(x, reach);
@@ -67,7 +74,7 @@ impl Laplacian {
         }
         // Gershgorin: λ(L) ≤ 2·max degree. c makes the condition number the polynomial's.
         let top = 2.0 * max_degree.max(1) as f64;
-        let deg = degree(n);
+        let deg = degree(n, alpha);
         let c = top / (deg * deg) as f64;
         Laplacian {
             offsets,
@@ -159,7 +166,7 @@ mod tests {
         let set = crate::generate::lp(12, 12).unwrap();
         let x = set.to_flat();
         let n = set.len();
-        let l = Laplacian::new(&x, crate::potential::default_r0(n));
+        let l = Laplacian::new(&x, crate::potential::default_r0(n), 7.0);
         let mut s = 7u64;
         let mut noise = || {
             s ^= s << 13;
