@@ -79,7 +79,7 @@ fn main() {
             let (t, d) = best(reps, || unisphere::backend::neighbours::min_distance(&x));
             row("min_distance", t, d.to_bits());
             let (t, lap) = best(reps, || {
-                unisphere::optimize::precondition::Laplacian::new(&x, r0)
+                unisphere::optimize::precondition::Laplacian::new(&x, r0, 7.0)
             });
             let mut z = vec![0.0; x.len()];
             lap.solve(&x, &mut z);
