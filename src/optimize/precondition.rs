@@ -24,11 +24,16 @@ const REACH: f64 = 1.4;
 /// Long range (α ≤ 1: Coulomb, Riesz s ≤ 1) wants half that degree: its long waves are
 /// softer than the Laplacian's k² (∝ k for Coulomb), so a larger shift c = top/D² fits
 /// them better. Measured, Thomson from LP(58,58) at `--fmm-tol 1e-7`: D = 6, 8, 12, 16, 24,
-/// 40, 64 → 120, 112, 92, 95, 120, 142, 182 steps (50 s at 12 against 69.5 s at 24). The N^¼
-/// growth is V3's, not measured for Coulomb past 10⁵.
+/// 40, 64 → 120, 112, 92, 95, 120, 142, 182 steps (50 s at 12 against 69.5 s at 24). At 10⁶
+/// (LP(183,183), gtol 1e-5) D = 43 took 162 steps and D = 21 (V3's N^¼ growth from 12) 180,
+/// so for long range D grows as N^0.55, through 12 at 10⁵ and 43 at 10⁶.
 fn degree(n: usize, alpha: f64) -> usize {
-    let base = if alpha <= 1.0 { 12.0 } else { 24.0 };
-    ((base * (n as f64 / 1e5).powf(0.25)).round() as usize).clamp(12, 64)
+    let (base, growth) = if alpha <= 1.0 {
+        (12.0, 0.55)
+    } else {
+        (24.0, 0.25)
+    };
+    ((base * (n as f64 / 1e5).powf(growth)).round() as usize).clamp(12, 64)
 }
 /// Points per parallel task of a pass.
 const CHUNK: usize = 2048;
