@@ -216,6 +216,23 @@ fn bits_do_not_depend_on_the_thread_count() {
     }
 }
 
+/// One far-field evaluation at `x` with each near-field kernel this CPU has.
+fn on_each_isa(
+    pot: Potential,
+    params: Params,
+    x: &[f64],
+) -> Vec<(Isa, unisphere::backend::farfield::Evaluation)> {
+    [Isa::Avx512, Isa::Avx2, Isa::Portable]
+        .into_iter()
+        .filter(|isa| isa.available())
+        .map(|isa| {
+            let mut f = FarField::with_params(pot, params).unwrap();
+            f.set_isa(isa).unwrap();
+            (isa, f.evaluate(x))
+        })
+        .collect()
+}
+
 #[test]
 fn small_sets_and_every_kernel() {
     // One leaf, a few leaves, and the general-α path; each ISA's near field.
@@ -229,22 +246,13 @@ fn small_sets_and_every_kernel() {
         ] {
             let mut g = vec![0.0; x.len()];
             let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
-            for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
-                if !isa.available() {
-                    continue;
-                }
-                let mut f = FarField::with_params(
-                    pot,
-                    Params {
-                        p: 12,
-                        theta: 0.25,
-                        leaf: 8,
-                        adaptive: false,
-                    },
-                )
-                .unwrap();
-                f.set_isa(isa).unwrap();
-                let ev = f.evaluate(&x);
+            let params = Params {
+                p: 12,
+                theta: 0.25,
+                leaf: 8,
+                adaptive: false,
+            };
+            for (isa, ev) in on_each_isa(pot, params, &x) {
                 let mean = mean_norm(&g);
                 let t = rel_tangential(&x, &ev.grad, &g, mean);
                 let de = ((ev.energy - e) / e).abs();
@@ -271,19 +279,13 @@ fn near_field_pair_terms_match_all_pairs() {
     ] {
         let mut g = vec![0.0; x.len()];
         let e = allpairs_f64::energy_grad(&pot, Isa::detect(), &x, &mut g);
-        for isa in [Isa::Avx512, Isa::Avx2, Isa::Portable] {
-            if !isa.available() {
-                continue;
-            }
-            let params = Params {
-                p: 4,
-                theta: 0.25,
-                leaf: 4096,
-                adaptive: false,
-            };
-            let mut f = FarField::with_params(pot, params).unwrap();
-            f.set_isa(isa).unwrap();
-            let ev = f.evaluate(&x);
+        let params = Params {
+            p: 4,
+            theta: 0.25,
+            leaf: 4096,
+            adaptive: false,
+        };
+        for (isa, ev) in on_each_isa(pot, params, &x) {
             let de = ((ev.energy - e) / e).abs();
             let dg = ev
                 .grad
