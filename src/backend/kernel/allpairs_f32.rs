@@ -13,6 +13,9 @@ use crate::stop::StopFlag;
 
 /// Points per tile side: a tile's columns (6 × 512 f32) and their gradients stay in L1.
 const BLOCK: usize = 512;
+/// A row of the tile's column-gradient buffer: a cache line more than `BLOCK`, so that the
+/// three rows do not lie 4 KiB apart (a store to one would stall the loads of the next).
+const ROW: usize = BLOCK + 16;
 /// Coordinate of the padding points.
 const PAD: f32 = 1e3;
 
@@ -93,7 +96,7 @@ unsafe fn pairs<L: F32Lanes, const EXP: bool, const A: u32, const MASKED: bool>(
     *acc_e = L::add(*acc_e, w);
     for (c, dc) in [dx, dy, dz].into_iter().enumerate() {
         acc_g[c] = L::fma(s, dc, acc_g[c]);
-        let p = gj.add(c * BLOCK);
+        let p = gj.add(c * ROW);
         L::fnma(s, dc, L::load(p)).store(p);
     }
 }
@@ -112,13 +115,13 @@ unsafe fn tile<L: F32Lanes, const EXP: bool, const A: u32>(
 ) -> f64 {
     let (j0, j1) = (bj * BLOCK, (bj + 1) * BLOCK);
     let last = (soa.n - 1) / L::N * L::N; // the vector holding the last real point
-    let mut gj = [0.0f32; 3 * BLOCK];
+    let mut gj = [0.0f32; 3 * ROW];
     let mut energy = 0.0f64;
     let rows = bi * BLOCK..((bi + 1) * BLOCK).min(soa.n);
-    let flush = |gj: &mut [f32; 3 * BLOCK], g: &mut [f64]| {
+    let flush = |gj: &mut [f32; 3 * ROW], g: &mut [f64]| {
         for jl in 0..BLOCK.min(soa.n.saturating_sub(j0)) {
             for c in 0..3 {
-                g[3 * (j0 + jl) + c] += gj[c * BLOCK + jl] as f64;
+                g[3 * (j0 + jl) + c] += gj[c * ROW + jl] as f64;
             }
         }
         gj.fill(0.0);

@@ -29,6 +29,9 @@ use crate::sum::NeumaierSum;
 /// stay in L1. 256 beats 512 by ~30 % at N = 2562–16384 on 2 cores (more tiles balance the
 /// threads; `unisphere bench`), 128 is slower.
 const BLOCK: usize = 256;
+/// A row of the tile's column-gradient buffer: a cache line more than `BLOCK`, so that the
+/// three rows do not lie 4 KiB apart (a store to one would stall the loads of the next).
+const ROW: usize = BLOCK + 8;
 /// Padding point p sits at PAD·(1 + p) on every axis: ≥ 10³ from every point and ≥ √3·10³
 /// from every other padding point, beyond any cutoff a backend accepts
 /// ([`MAX_RC`](crate::backend::cutoff::MAX_RC)), so the switch gives them exactly 0.
@@ -208,30 +211,29 @@ pub(crate) unsafe fn terms<L: F64Lanes, const EXP: bool, const A: u32, const HAL
     (y, w, s)
 }
 
-/// One vector of j's against point i, each unordered pair once: w is added to the energy,
-/// s·(x_i − x_j) to i's gradient (in registers) and subtracted from j's (in the tile buffer
-/// `gj`). `MASKED` keeps only lanes with i < j < n: the diagonal tile's vector that holds
-/// i, and the one holding the last point (padding after it).
+/// x_i − x_j for the j's of one vector (no closures: the hot loop must inline whole, and
+/// `[_; 3].map` closures were left out of line, as in the far field's near loop).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-unsafe fn pairs<
-    L: F64Lanes,
-    const EXP: bool,
-    const A: u32,
-    const HALF: bool,
-    const MASKED: bool,
->(
+unsafe fn diff<L: F64Lanes>(soa: &Soa, xi: &[L; 3], j: usize) -> [L; 3] {
+    [
+        L::sub(xi[0], L::load(soa.ptr(0).add(j))),
+        L::sub(xi[1], L::load(soa.ptr(1).add(j))),
+        L::sub(xi[2], L::load(soa.ptr(2).add(j))),
+    ]
+}
+
+/// w, s and x_i − x_j of point i against one vector of j's; `MASKED` keeps only lanes with
+/// i < j < n (the diagonal tile's vector that holds i, and the one holding the last point,
+/// padding after it).
+#[inline(always)]
+unsafe fn pair<L: F64Lanes, const EXP: bool, const A: u32, const HALF: bool, const MASKED: bool>(
     soa: &Soa,
     k: Consts,
     xi: &[L; 3],
     (i, j): (usize, usize),
-    gj: *mut f64,
-    acc_e: &mut L,
-    acc_g: &mut [L; 3],
-) {
-    let d = |c: usize| L::sub(xi[c], L::load(soa.ptr(c).add(j)));
-    let (dx, dy, dz) = (d(0), d(1), d(2));
-    let r2 = L::fma(dx, dx, L::fma(dy, dy, L::mul(dz, dz)));
+) -> (L, L, [L; 3]) {
+    let d = diff(soa, xi, j);
+    let r2 = L::fma(d[0], d[0], L::fma(d[1], d[1], L::mul(d[2], d[2])));
     let (_, mut w, mut s) = terms::<L, EXP, A, HALF>(k, r2);
     if MASKED {
         let idx = L::add(L::splat(j as f64), L::load(IOTA.as_ptr()));
@@ -239,16 +241,23 @@ unsafe fn pairs<
         w = L::keep_between(idx, lo, hi, w);
         s = L::keep_between(idx, lo, hi, s);
     }
-    *acc_e = L::add(*acc_e, w);
-    for (c, dc) in [dx, dy, dz].into_iter().enumerate() {
-        acc_g[c] = L::fma(s, dc, acc_g[c]);
-        let p = gj.add(c * BLOCK);
-        L::fnma(s, dc, L::load(p)).store(p);
+    (w, s, d)
+}
+
+/// Adds one vector's pair terms: s·(x_i − x_j) to i's gradient (in registers), minus it to
+/// the j's (in the tile buffer at `gj`, rows of `ROW`).
+#[inline(always)]
+unsafe fn scatter<L: F64Lanes>(s: L, d: &[L; 3], gj: *mut f64, acc_g: &mut [L; 3]) {
+    for c in 0..3 {
+        acc_g[c] = L::fma(s, d[c], acc_g[c]);
+        let p = gj.add(c * ROW);
+        L::fnma(s, d[c], L::load(p)).store(p);
     }
 }
 
 /// Tile (block bi of rows) × (block bj ≥ bi of columns), pairs i < j only. Adds to the
 /// thread's gradient `g` (unscaled) and its energy sum `e` (one compensated add per row).
+/// The unmasked vectors go two a step: two independent chains of pair terms in flight.
 #[inline(always)]
 unsafe fn tile<L: F64Lanes, const EXP: bool, const A: u32, const HALF: bool>(
     soa: &Soa,
@@ -260,21 +269,41 @@ unsafe fn tile<L: F64Lanes, const EXP: bool, const A: u32, const HALF: bool>(
     let n = soa.n;
     let (j0, j1) = (bj * BLOCK, (bj + 1) * BLOCK);
     let last = (n - 1) / L::N * L::N; // the vector holding the last real point
-    let mut gbuf = [Line([0.0; 8]); 3 * BLOCK / 8];
+    let end = j1.min(last + L::N);
+    let mut gbuf = [Line([0.0; 8]); 3 * ROW / 8];
     let gj = gbuf.as_mut_ptr() as *mut f64;
     for i in bi * BLOCK..((bi + 1) * BLOCK).min(n) {
-        let xi = [0, 1, 2].map(|c| L::splat(*soa.ptr(c).add(i)));
+        let xi = [
+            L::splat(*soa.ptr(0).add(i)),
+            L::splat(*soa.ptr(1).add(i)),
+            L::splat(*soa.ptr(2).add(i)),
+        ];
         let (mut acc_e, mut acc_g) = (L::splat(0.0), [L::splat(0.0); 3]);
-        // On the diagonal tile start at the vector holding i (j > i); elsewhere at j0.
-        let own = i / L::N * L::N;
-        let mut j = if bi == bj { own } else { j0 };
-        while j < j1 && j <= last {
-            let gp = gj.add(j - j0);
-            if j == own || j == last {
-                pairs::<L, EXP, A, HALF, true>(soa, k, &xi, (i, j), gp, &mut acc_e, &mut acc_g);
+        // On the diagonal tile start at the vector holding i (j > i), masked; elsewhere at j0.
+        let mut j = j0;
+        if bi == bj {
+            j = i / L::N * L::N;
+            let (w, s, d) = pair::<L, EXP, A, HALF, true>(soa, k, &xi, (i, j));
+            acc_e = L::add(acc_e, w);
+            scatter(s, &d, gj.add(j - j0), &mut acc_g);
+            j += L::N;
+        }
+        while j + L::N < end && j + L::N < last {
+            let (wa, sa, da) = pair::<L, EXP, A, HALF, false>(soa, k, &xi, (i, j));
+            let (wb, sb, db) = pair::<L, EXP, A, HALF, false>(soa, k, &xi, (i, j + L::N));
+            acc_e = L::add(acc_e, L::add(wa, wb));
+            scatter(sa, &da, gj.add(j - j0), &mut acc_g);
+            scatter(sb, &db, gj.add(j + L::N - j0), &mut acc_g);
+            j += 2 * L::N;
+        }
+        while j < end {
+            let (w, s, d) = if j == last {
+                pair::<L, EXP, A, HALF, true>(soa, k, &xi, (i, j))
             } else {
-                pairs::<L, EXP, A, HALF, false>(soa, k, &xi, (i, j), gp, &mut acc_e, &mut acc_g);
-            }
+                pair::<L, EXP, A, HALF, false>(soa, k, &xi, (i, j))
+            };
+            acc_e = L::add(acc_e, w);
+            scatter(s, &d, gj.add(j - j0), &mut acc_g);
             j += L::N;
         }
         e.add(L::sum(acc_e));
@@ -284,7 +313,7 @@ unsafe fn tile<L: F64Lanes, const EXP: bool, const A: u32, const HALF: bool>(
     }
     for jl in 0..BLOCK.min(n - j0) {
         for c in 0..3 {
-            g[3 * (j0 + jl) + c] += *gj.add(c * BLOCK + jl);
+            g[3 * (j0 + jl) + c] += *gj.add(c * ROW + jl);
         }
     }
 }
