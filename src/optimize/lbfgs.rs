@@ -25,7 +25,23 @@ const MAX_BACKTRACKS: usize = 30;
 const STALL_STEPS: usize = 10;
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    // Four running sums in a fixed order (the same bits everywhere), which the compiler
+    // keeps in one vector: a single running sum waits on every add (at N = 400 the two
+    // dot loops took a tenth of a search's hop).
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    let mut s = [0.0f64; 4];
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            s[k] += x[k] * y[k];
+        }
+    }
+    (s[0] + s[1]) + (s[2] + s[3]) + tail
 }
 
 /// Evaluates f and ∇_y f at y; returns (energy, relative tangential gradient).
