@@ -224,13 +224,22 @@ pub fn search(
         any_halt: AtomicBool::new(false),
     };
     let jobs = opts.jobs;
+    // Each walker runs in a pool of its own share of the cores: a small N's evaluation
+    // takes ~0.1 ms, and handing its tiles to one pool that all walkers share cost thread
+    // switches on every evaluation. The sums' order does not depend on the threads, so
+    // neither do the bits.
+    let threads = (rayon::current_num_threads() / jobs).max(1);
     let results: Vec<Result<Walk>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..jobs)
             .map(|w| {
                 let shared = &shared;
                 s.spawn(move || {
                     let hops = opts.max_hops.map(|h| h / jobs + usize::from(w < h % jobs));
-                    walk(w, start, backends, opts, hops, shared, observer)
+                    let run = || walk(w, start, backends, opts, hops, shared, observer);
+                    match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+                        Ok(pool) => pool.install(run),
+                        Err(_) => run(), // no thread to spare: the shared pool
+                    }
                 })
             })
             .collect();
