@@ -337,6 +337,53 @@ fn the_hole_move_puts_a_point_in_the_largest_empty_cap() {
 }
 
 #[test]
+fn the_defect_move_twists_a_cap_about_one_of_the_twelve_five_fold_points() {
+    // LP(3,3), N = 272: its defects are the icosahedron's 12 vertices, the points with 5
+    // neighbours (counted here by distance, not by the library's Voronoi cells).
+    let lp = generate::lp(3, 3).unwrap();
+    let p = &lp.points;
+    let dmin = (0..p.len())
+        .flat_map(|i| (i + 1..p.len()).map(move |j| (i, j)))
+        .map(|(i, j)| p[i].distance(p[j]))
+        .fold(f64::INFINITY, f64::min);
+    let fives: Vec<DVec3> = p
+        .iter()
+        .filter(|a| p.iter().filter(|b| a.distance(**b) < 1.35 * dmin).count() - 1 == 5)
+        .copied()
+        .collect();
+    assert_eq!(fives.len(), 12);
+    let spacing = (4.0 * std::f64::consts::PI / p.len() as f64).sqrt();
+    let pot = Potential::coulomb();
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(9);
+    let mut axes = Vec::new();
+    for _ in 0..40 {
+        let t = Move::Defect.apply(&lp, &lp, &pot, &mut rng).points;
+        let moved: Vec<usize> = (0..p.len()).filter(|&i| t[i] != p[i]).collect();
+        assert!(!moved.is_empty());
+        // One rotation about a five-fold point: each moved point within 3 spacings of it
+        // and at its old distance from it; the five-fold point itself stays.
+        let axis = fives
+            .iter()
+            .position(|f| {
+                moved.iter().all(|&i| {
+                    p[i].distance(*f) <= 3.0 * spacing
+                        && (t[i].distance(*f) - p[i].distance(*f)).abs() < 1e-12
+                })
+            })
+            .expect("the twisted points lie about no five-fold point");
+        assert!(t.iter().any(|v| v.distance(fives[axis]) < 1e-12));
+        axes.push(axis);
+    }
+    axes.sort();
+    axes.dedup();
+    assert!(
+        axes.len() >= 6,
+        "40 moves twisted about {} of the 12",
+        axes.len()
+    );
+}
+
+#[test]
 fn a_splice_joins_a_cap_of_one_minimum_to_a_rotated_rest_of_another() {
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(5);
     let (a, b) = (

@@ -107,7 +107,8 @@ pub struct SearchOptions {
     #[arg(long, default_value_t = 10, global = true)]
     pub keep: usize,
     /// The moves to draw from, comma-separated: shake (all points, 0.3 spacing), cap (a
-    /// cap's points displaced), rotate (a cap twisted by 15–45°), hole (the most crowded
+    /// cap's points displaced), rotate (a cap twisted by 15–45°), defect (rotate, about a
+    /// point with ≠ 6 Voronoi neighbours instead of a random one), hole (the most crowded
     /// point into the largest hole: measured useless on Thomson minima, not a default); splice
     /// (cut and splice: the points above a random plane joined with the rest of another kept
     /// minimum, rotated at random; not a default: reached Tammes N = 65 where the defaults

@@ -28,6 +28,9 @@ pub enum Move {
     /// A fresh uniformly random start: the walker becomes best-of-K random quenches (the
     /// baseline the other moves are measured against).
     Random,
+    /// `rotate` about a random defect (a point with ≠ 6 Voronoi neighbours) instead of a
+    /// random point: the twist falls where the minima differ (disclinations, dislocations).
+    Defect,
     /// Cut and splice (Deaven & Ho 1995; Morris, Deaven & Ho 1996 for charges on a sphere):
     /// the points above a random plane from this minimum joined with those below it from
     /// another of the walker's kept minima, randomly rotated, the plane shifted so the
@@ -48,6 +51,7 @@ impl Move {
             Move::Hole => "hole",
             Move::Random => "random",
             Move::Splice => "splice",
+            Move::Defect => "defect",
         }
     }
 
@@ -80,15 +84,18 @@ impl Move {
             }
             Move::Rotate => {
                 let axis = p[rng.random_range(0..n)];
-                let radius = spacing * rng.random_range(1.5..3.0);
-                let angle = rng.random_range(15f64..45.0).to_radians()
-                    * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
-                let q = DQuat::from_axis_angle(axis, angle);
-                for v in &mut p {
-                    if (*v - axis).length() <= radius {
-                        *v = (q * *v).normalize();
+                twist(&mut p, axis, spacing, rng);
+            }
+            Move::Defect => {
+                // Every generic set on the sphere has defects (Σ(6 − k) = 12); a hull that
+                // cannot be built (N < 4) leaves the random centre.
+                let axis = match crate::measure::voronoi::voronoi(&p) {
+                    Ok(v) if !v.defects.is_empty() => {
+                        p[v.defects[rng.random_range(0..v.defects.len())]]
                     }
-                }
+                    _ => p[rng.random_range(0..n)],
+                };
+                twist(&mut p, axis, spacing, rng);
             }
             Move::Random => {
                 for v in &mut p {
@@ -140,6 +147,19 @@ pub fn splice(a: &[DVec3], b: &[DVec3], rng: &mut ChaCha8Rng) -> Vec<DVec3> {
     bottom.sort_by(|x, y| x.0.total_cmp(&y.0));
     top.extend(bottom[..n - top.len()].iter().map(|&(_, w)| w.normalize()));
     top
+}
+
+/// The points within 1.5–3 spacings of `axis` rotated about it by ±15°–45°.
+fn twist(p: &mut [DVec3], axis: DVec3, spacing: f64, rng: &mut ChaCha8Rng) {
+    let radius = spacing * rng.random_range(1.5..3.0);
+    let angle =
+        rng.random_range(15f64..45.0).to_radians() * if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+    let q = DQuat::from_axis_angle(axis, angle);
+    for v in p.iter_mut() {
+        if (*v - axis).length() <= radius {
+            *v = (q * *v).normalize();
+        }
+    }
 }
 
 /// `v` moved by a tangent Gaussian of standard deviation `sigma`, back on the sphere.
