@@ -3,7 +3,7 @@
 
 #![allow(clippy::missing_safety_doc)]
 
-use crate::backend::kernel::allpairs_f64::{self, Consts, IOTA};
+use crate::backend::kernel::allpairs_f64::{self, diff, splat3, Consts, IOTA};
 use crate::backend::kernel::lanes64::{self, F64Lanes};
 use crate::backend::kernel::{multiversion, Isa};
 use crate::potential::Potential;
@@ -73,27 +73,6 @@ impl NearConsts {
             grad_scale: -scale * sc.alpha,
         }
     }
-}
-
-/// x_i − x_j for the sources j..j + N (no closures: the hot loops must inline whole, and
-/// `[_; 3].map` closures were left out of line once the kernels multiplied).
-#[inline(always)]
-unsafe fn diff<L: F64Lanes>(ptr: &[*const f64; 3], xi: &[L; 3], j: usize) -> [L; 3] {
-    [
-        L::sub(xi[0], L::load(ptr[0].add(j))),
-        L::sub(xi[1], L::load(ptr[1].add(j))),
-        L::sub(xi[2], L::load(ptr[2].add(j))),
-    ]
-}
-
-/// Point i's coordinates on every lane.
-#[inline(always)]
-unsafe fn splat3<L: F64Lanes>(ptr: &[*const f64; 3], i: usize) -> [L; 3] {
-    [
-        L::splat(*ptr[0].add(i)),
-        L::splat(*ptr[1].add(i)),
-        L::splat(*ptr[2].add(i)),
-    ]
 }
 
 /// Targets `t0..t1` (positions) against the source ranges `src` (positions, half-open,

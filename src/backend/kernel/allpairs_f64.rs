@@ -83,6 +83,12 @@ impl Soa {
     pub(super) fn ptr(&self, c: usize) -> *const f64 {
         self.x[c].as_ptr() as *const f64
     }
+
+    /// The three coordinate arrays' starts.
+    #[inline(always)]
+    fn ptrs(&self) -> [*const f64; 3] {
+        [self.ptr(0), self.ptr(1), self.ptr(2)]
+    }
 }
 
 /// Kernel constants. The kernel sums w = (unit/r)^α·e^(−βr) (or r^−α·e^(−βr) for an integer
@@ -211,14 +217,25 @@ pub(crate) unsafe fn terms<L: F64Lanes, const EXP: bool, const A: u32, const HAL
     (y, w, s)
 }
 
-/// x_i − x_j for the j's of one vector (no closures: the hot loop must inline whole, and
-/// `[_; 3].map` closures were left out of line, as in the far field's near loop).
+/// x_i − x_j for the j's of one vector, coordinates at `ptr` (structure of arrays). No
+/// closures: the hot loops (here and the far field's near field) must inline whole, and
+/// `[_; 3].map` closures were left out of line once the kernels multiplied.
 #[inline(always)]
-unsafe fn diff<L: F64Lanes>(soa: &Soa, xi: &[L; 3], j: usize) -> [L; 3] {
+pub(crate) unsafe fn diff<L: F64Lanes>(ptr: &[*const f64; 3], xi: &[L; 3], j: usize) -> [L; 3] {
     [
-        L::sub(xi[0], L::load(soa.ptr(0).add(j))),
-        L::sub(xi[1], L::load(soa.ptr(1).add(j))),
-        L::sub(xi[2], L::load(soa.ptr(2).add(j))),
+        L::sub(xi[0], L::load(ptr[0].add(j))),
+        L::sub(xi[1], L::load(ptr[1].add(j))),
+        L::sub(xi[2], L::load(ptr[2].add(j))),
+    ]
+}
+
+/// Point i's coordinates (at `ptr`) on every lane.
+#[inline(always)]
+pub(crate) unsafe fn splat3<L: F64Lanes>(ptr: &[*const f64; 3], i: usize) -> [L; 3] {
+    [
+        L::splat(*ptr[0].add(i)),
+        L::splat(*ptr[1].add(i)),
+        L::splat(*ptr[2].add(i)),
     ]
 }
 
@@ -232,7 +249,7 @@ unsafe fn pair<L: F64Lanes, const EXP: bool, const A: u32, const HALF: bool, con
     xi: &[L; 3],
     (i, j): (usize, usize),
 ) -> (L, L, [L; 3]) {
-    let d = diff(soa, xi, j);
+    let d = diff(&soa.ptrs(), xi, j);
     let r2 = L::fma(d[0], d[0], L::fma(d[1], d[1], L::mul(d[2], d[2])));
     let (_, mut w, mut s) = terms::<L, EXP, A, HALF>(k, r2);
     if MASKED {
@@ -273,11 +290,7 @@ unsafe fn tile<L: F64Lanes, const EXP: bool, const A: u32, const HALF: bool>(
     let mut gbuf = [Line([0.0; 8]); 3 * ROW / 8];
     let gj = gbuf.as_mut_ptr() as *mut f64;
     for i in bi * BLOCK..((bi + 1) * BLOCK).min(n) {
-        let xi = [
-            L::splat(*soa.ptr(0).add(i)),
-            L::splat(*soa.ptr(1).add(i)),
-            L::splat(*soa.ptr(2).add(i)),
-        ];
+        let xi = splat3::<L>(&soa.ptrs(), i);
         let (mut acc_e, mut acc_g) = (L::splat(0.0), [L::splat(0.0); 3]);
         // On the diagonal tile start at the vector holding i (j > i), masked; elsewhere at j0.
         let mut j = j0;
