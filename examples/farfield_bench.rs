@@ -20,6 +20,9 @@ use unisphere::potential::{Kind, Potential};
 use unisphere::report::plot::{self, Figure, Layer, Mark, Panel, Scale, Series};
 use unisphere::sphere::{mean_norm, project_tangent};
 
+mod common;
+use common::points;
+
 fn arg<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
     args.iter()
         .position(|a| a == name)
@@ -78,22 +81,6 @@ fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> ((f64, f64), T) {
         out = Some(r);
     }
     (best, out.unwrap())
-}
-
-/// `lp`: the LP set nearest n (the optimizer's starts); `random`: uniform (seed 7);
-/// `clustered`: half uniform, half in a cap ([`unisphere::generate::clustered`], as the
-/// far-field tests make it).
-fn points(n: usize, set: &str) -> Vec<f64> {
-    use unisphere::generate;
-    match set {
-        "lp" => {
-            let (m, k) = generate::lp_nearest(n);
-            generate::lp(m, k).unwrap().to_flat()
-        }
-        "random" => generate::random(n, 7).unwrap().to_flat(),
-        "clustered" => generate::clustered(n, 11).unwrap().to_flat(),
-        _ => panic!("--set {set}: lp, random or clustered"),
-    }
 }
 
 fn main() {

@@ -9,9 +9,10 @@
 //! p + 3, and exact sums at 64 points), nodes, M2L translations, near pairs per point; then
 //! min and median seconds over the reps.
 
+mod common;
+
 use std::time::Instant;
 use unisphere::backend::farfield::{FarField, Params};
-use unisphere::generate;
 use unisphere::potential::{Kind, Potential};
 
 fn main() {
@@ -35,15 +36,7 @@ fn main() {
             }
         })
         .collect();
-    let x = match args.get(4).map_or("lp", |s| s.as_str()) {
-        "lp" => {
-            let (m, k) = generate::lp_nearest(n);
-            generate::lp(m, k).unwrap().to_flat()
-        }
-        "random" => generate::random(n, 7).unwrap().to_flat(),
-        "clustered" => generate::clustered(n, 11).unwrap().to_flat(),
-        s => panic!("{s}: lp, random or clustered"),
-    };
+    let x = common::points(n, args.get(4).map_or("lp", |s| s.as_str()));
     let n = x.len() / 3;
     let pot = match args.get(5).map_or("coulomb", |s| s.as_str()) {
         "coulomb" => Potential::new(Kind::Coulomb, None, None, n).unwrap(),
