@@ -14,7 +14,64 @@
 pub const LANES: usize = 8;
 pub type Lane = [f64; LANES];
 
+/// A lane on a cache line of its own (a `Vec<Lane>` is only 8-byte aligned, and a 64-byte
+/// load that straddles two lines costs two).
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C, align(64))]
+struct Line(Lane);
+
+/// Zeroed scratch lanes, each on its own cache line.
+pub struct LaneBuf(Vec<Line>);
+
+impl LaneBuf {
+    pub fn zeroed(n: usize) -> LaneBuf {
+        LaneBuf(vec![Line([0.0; LANES]); n])
+    }
+}
+
+impl std::ops::Deref for LaneBuf {
+    type Target = [Lane];
+    fn deref(&self) -> &[Lane] {
+        bytemuck::cast_slice(&self.0)
+    }
+}
+
+impl std::ops::DerefMut for LaneBuf {
+    fn deref_mut(&mut self) -> &mut [Lane] {
+        bytemuck::cast_slice_mut(&mut self.0)
+    }
+}
+
+/// Independent sums in the inner loops: a single chain waits on the adder's latency at
+/// every term.
+const CHAINS: usize = 4;
+
+/// a·b + c, fused where `F` (in a function compiled with FMA; elsewhere `mul_add` would be
+/// a slow library call).
+#[inline(always)]
+pub fn madd<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if F {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
 const NONE: u16 = u16::MAX;
+
+/// Up to [`CHAINS`] M2L outputs of one degree (see [`Tables::m2l`]).
+#[derive(Clone)]
+struct M2lBlock {
+    ks: [u16; CHAINS],
+    /// How many of `ks` are outputs (the rest repeat the last).
+    live: usize,
+    start: usize,
+    len: usize,
+}
+
+fn degree(m: &[u8; 3]) -> usize {
+    m.iter().map(|&v| v as usize).sum()
+}
 
 /// Index tables for order p.
 #[derive(Clone)]
@@ -30,13 +87,22 @@ pub struct Tables {
     rec: Vec<([u16; 3], [u16; 3], f64, f64)>,
     /// m! per index.
     fact: Vec<f64>,
-    /// M2L: for each k, the pairs (n, n + k) with |n| + |k| ≤ p, from `m2l_start[k]`.
-    m2l: Vec<(u16, u16)>,
-    m2l_start: Vec<u32>,
-    /// Shifts: (a, b, b − a) with a ≤ b, grouped by b (M2M) — L2L reads the same list.
-    shift: Vec<(u16, u16, u16)>,
-    /// Gradient: for each k with k_i ≥ 1, (k, k − e_i) per axis i.
-    grad: [Vec<(u16, u16)>; 3],
+    /// M2L in blocks of up to [`CHAINS`] outputs k of one degree g, which share their
+    /// inputs: the n with |n| ≤ p − g, the first terms in order.
+    m2l: Vec<M2lBlock>,
+    /// Per block, from its `start`, for each of its n the indices of n + k (a padded
+    /// block's spare columns repeat its last k).
+    m2l_idx: Vec<[u16; CHAINS]>,
+    /// M2M: (a, b − a) with a ≤ b, grouped by b from `m2m_start[b]`.
+    m2m: Vec<(u16, u16)>,
+    m2m_start: Vec<u32>,
+    /// L2L: (b, b − a) with b ≥ a, grouped by a from `l2l_start[a]`.
+    l2l: Vec<(u16, u16)>,
+    l2l_start: Vec<u32>,
+    /// Terms of degree < p; for each, the indices of j + e_x, j + e_y, j + e_z (the
+    /// gradient of Σ_k L_k u_k is Σ_j L_{j+e_i} u_j).
+    below: usize,
+    plus: Vec<[u16; 3]>,
 }
 
 impl Tables {
@@ -90,35 +156,53 @@ impl Tables {
                     .product(),
             );
         }
-        let (mut m2l, mut m2l_start) = (Vec::new(), Vec::new());
-        for k in &mi {
-            m2l_start.push(m2l.len() as u32);
-            for n in &mi {
-                let s = as_i(*n).map(|v| v as usize).iter().sum::<usize>()
-                    + k.iter().map(|&v| v as usize).sum::<usize>();
-                if s <= p {
-                    let nk = [0, 1, 2].map(|j| n[j] as i32 + k[j] as i32);
-                    m2l.push((idx(as_i(*n)), idx(nk)));
+        let (mut m2l, mut m2l_idx) = (Vec::new(), Vec::new());
+        for g in 0..=p {
+            let ks: Vec<usize> = (0..nt).filter(|&k| degree(&mi[k]) == g).collect();
+            let inputs = (0..nt).filter(|&n| degree(&mi[n]) + g <= p).count();
+            for block in ks.chunks(CHAINS) {
+                let col = |j: usize| block[j.min(block.len() - 1)];
+                m2l.push(M2lBlock {
+                    ks: std::array::from_fn(|j| col(j) as u16),
+                    live: block.len(),
+                    start: m2l_idx.len(),
+                    len: inputs,
+                });
+                for n in &mi[..inputs] {
+                    m2l_idx.push(std::array::from_fn(|j| {
+                        let k = &mi[col(j)];
+                        idx([0, 1, 2].map(|c| n[c] as i32 + k[c] as i32))
+                    }));
                 }
             }
         }
-        m2l_start.push(m2l.len() as u32);
-        let mut shift = Vec::new();
-        for (bi, b) in mi.iter().enumerate() {
+        let le = |a: &[u8; 3], b: &[u8; 3]| (0..3).all(|j| a[j] <= b[j]);
+        let diff = |a: &[u8; 3], b: &[u8; 3]| idx([0, 1, 2].map(|j| b[j] as i32 - a[j] as i32));
+        let (mut m2m, mut m2m_start) = (Vec::new(), Vec::new());
+        for b in &mi {
+            m2m_start.push(m2m.len() as u32);
             for (ai, a) in mi.iter().enumerate() {
-                if (0..3).all(|j| a[j] <= b[j]) {
-                    let d = [0, 1, 2].map(|j| b[j] as i32 - a[j] as i32);
-                    shift.push((ai as u16, bi as u16, idx(d)));
+                if le(a, b) {
+                    m2m.push((ai as u16, diff(a, b)));
                 }
             }
         }
-        let grad = std::array::from_fn(|i| {
-            mi.iter()
-                .enumerate()
-                .filter(|(_, k)| k[i] > 0)
-                .map(|(ki, k)| (ki as u16, idx(minus(as_i(*k), i, 1))))
-                .collect()
-        });
+        m2m_start.push(m2m.len() as u32);
+        let (mut l2l, mut l2l_start) = (Vec::new(), Vec::new());
+        for a in &mi {
+            l2l_start.push(l2l.len() as u32);
+            for (bi, b) in mi.iter().enumerate() {
+                if le(a, b) {
+                    l2l.push((bi as u16, diff(a, b)));
+                }
+            }
+        }
+        l2l_start.push(l2l.len() as u32);
+        let below = nt - (p + 1) * (p + 2) / 2;
+        let plus = mi[..below]
+            .iter()
+            .map(|j| [0, 1, 2].map(|i| idx(minus(as_i(*j), i, -1))))
+            .collect();
         Tables {
             p,
             nt,
@@ -127,9 +211,13 @@ impl Tables {
             rec,
             fact,
             m2l,
-            m2l_start,
-            shift,
-            grad,
+            m2l_idx,
+            m2m,
+            m2m_start,
+            l2l,
+            l2l_start,
+            below,
+            plus,
         }
     }
 
@@ -185,20 +273,38 @@ impl Tables {
         }
     }
 
-    /// acc_k += Σ_n mu_n·D_{n+k} lane by lane (8 sources into one target).
+    /// u_n(v) = w·v^n/n! for every n, lane by lane, into `u` (nt): a weight of 0 makes a
+    /// lane's terms all 0.
     #[inline(always)]
-    pub fn m2l(&self, mu: &[Lane], d: &[Lane], acc: &mut [Lane]) {
-        for (k, a) in acc.iter_mut().enumerate() {
-            let (s0, s1) = (self.m2l_start[k] as usize, self.m2l_start[k + 1] as usize);
-            let mut s = [0.0; LANES];
-            for &(n, nk) in &self.m2l[s0..s1] {
-                let (mn, dn) = (&mu[n as usize], &d[nk as usize]);
-                for l in 0..LANES {
-                    s[l] += mn[l] * dn[l];
+    pub fn powers_lanes(&self, w: &Lane, v: &[Lane; 3], u: &mut [Lane]) {
+        u[0] = *w;
+        for n in 1..self.nt {
+            let (par, axis, inv) = self.up[n];
+            let (a, x) = (u[par as usize], &v[axis as usize]);
+            u[n] = std::array::from_fn(|l| a[l] * x[l] * inv);
+        }
+    }
+
+    /// acc_k += Σ_n mu_n·D_{n+k} lane by lane (8 sources into one target): [`CHAINS`]
+    /// outputs at a time share each mu_n's load, as independent sums; `F`: fused
+    /// multiply-adds.
+    #[inline(always)]
+    pub fn m2l<const F: bool>(&self, mu: &[Lane], d: &[Lane], acc: &mut [Lane]) {
+        for b in &self.m2l {
+            let mut s = [[0.0; LANES]; CHAINS];
+            for (mn, nk) in mu.iter().zip(&self.m2l_idx[b.start..b.start + b.len]) {
+                for (sj, &i) in s.iter_mut().zip(nk) {
+                    let dn = &d[i as usize];
+                    for l in 0..LANES {
+                        sj[l] = madd::<F>(mn[l], dn[l], sj[l]);
+                    }
                 }
             }
-            for l in 0..LANES {
-                a[l] += s[l];
+            for (sj, &k) in s.iter().zip(&b.ks).take(b.live) {
+                let a = &mut acc[k as usize];
+                for l in 0..LANES {
+                    a[l] += sj[l];
+                }
             }
         }
     }
@@ -206,30 +312,80 @@ impl Tables {
     /// Multipole of child `mc` shifted by v = c_P − c_C, added to `mp`; `u` is scratch (nt).
     pub fn m2m(&self, mc: &[f64], v: [f64; 3], mp: &mut [f64], u: &mut [f64]) {
         self.powers(v, u);
-        for &(a, b, ba) in &self.shift {
-            mp[b as usize] += mc[a as usize] * u[ba as usize];
+        for (b, m) in mp.iter_mut().enumerate() {
+            let terms = &self.m2m[self.m2m_start[b] as usize..self.m2m_start[b + 1] as usize];
+            *m += chained(
+                terms
+                    .iter()
+                    .map(|&(a, ba)| (mc[a as usize], u[ba as usize])),
+            );
         }
     }
 
     /// Local of the parent `lp` shifted by v = c_C − c_P, added to `lc`; `u` is scratch.
     pub fn l2l(&self, lp: &[f64], v: [f64; 3], lc: &mut [f64], u: &mut [f64]) {
         self.powers(v, u);
-        for &(a, b, ba) in &self.shift {
-            lc[a as usize] += lp[b as usize] * u[ba as usize];
+        for (a, l) in lc.iter_mut().enumerate() {
+            let terms = &self.l2l[self.l2l_start[a] as usize..self.l2l_start[a + 1] as usize];
+            *l += chained(
+                terms
+                    .iter()
+                    .map(|&(b, ba)| (lp[b as usize], u[ba as usize])),
+            );
         }
     }
 
-    /// φ and ∇φ of the local `l` at offset v = x − c_T; `u` is scratch.
-    #[inline]
-    pub fn l2p(&self, l: &[f64], v: [f64; 3], u: &mut [f64]) -> (f64, [f64; 3]) {
-        self.powers(v, u);
-        let phi = l.iter().zip(u.iter()).map(|(a, b)| a * b).sum();
-        let g = std::array::from_fn(|i| {
-            self.grad[i]
-                .iter()
-                .map(|&(k, km)| l[k as usize] * u[km as usize])
-                .sum()
-        });
+    /// Adds to `acc` (nt lanes) the powers u_n(c − y) of the points y at offsets `v` = y − c
+    /// from the centre, lanes weighted by `w` (1 for a point, 0 for an empty lane); `u` is
+    /// scratch (nt). The lanes' sum is a leaf's multipole.
+    #[inline(always)]
+    pub fn p2m_lanes(&self, w: &Lane, v: &[Lane; 3], acc: &mut [Lane], u: &mut [Lane]) {
+        let neg = v.map(|c| c.map(|x| -x));
+        self.powers_lanes(w, &neg, u);
+        for (a, un) in acc.iter_mut().zip(u.iter()) {
+            for l in 0..LANES {
+                a[l] += un[l];
+            }
+        }
+    }
+
+    /// φ and ∇φ of the local `l` at 8 offsets v = x − c_T (lanes); `u` is scratch (nt).
+    /// ∂/∂v_i Σ_k L_k u_k(v) = Σ_j L_{j+e_i} u_j(v) over the degrees below p: φ and the three
+    /// components are four independent sums.
+    #[inline(always)]
+    pub fn l2p_lanes<const F: bool>(
+        &self,
+        l: &[f64],
+        v: &[Lane; 3],
+        u: &mut [Lane],
+    ) -> (Lane, [Lane; 3]) {
+        self.powers_lanes(&[1.0; LANES], v, u);
+        let mut phi = [0.0; LANES];
+        let mut g = [[0.0; LANES]; 3];
+        for (j, uj) in u[..self.below].iter().enumerate() {
+            let lp = self.plus[j].map(|i| l[i as usize]);
+            for q in 0..LANES {
+                phi[q] = madd::<F>(l[j], uj[q], phi[q]);
+                for c in 0..3 {
+                    g[c][q] = madd::<F>(lp[c], uj[q], g[c][q]);
+                }
+            }
+        }
+        for (lk, uk) in l[self.below..].iter().zip(&u[self.below..self.nt]) {
+            for q in 0..LANES {
+                phi[q] = madd::<F>(*lk, uk[q], phi[q]);
+            }
+        }
         (phi, g)
     }
+}
+
+/// Σ a·b over `terms` in two interleaved sums (a scalar chain waits on the adder).
+#[inline(always)]
+fn chained(terms: impl Iterator<Item = (f64, f64)>) -> f64 {
+    let mut s = [0.0; 2];
+    for (i, (a, b)) in terms.enumerate() {
+        s[i & 1] += a * b;
+    }
+    s[0] + s[1]
 }

@@ -29,7 +29,7 @@
 //!
 //! Unlike Cartesian Taylor terms these carry no traces to cancel: no rounding floor at large p.
 
-use super::expansion::{Lane, LANES};
+use super::expansion::{madd, Lane, LANES};
 
 /// Outputs per block of [`Harmonic::rotate_y`].
 const ROT_BLOCK: usize = 4;
@@ -40,17 +40,6 @@ fn im_start(s: usize) -> usize {
     match (s + 1) % 2 {
         0 => 2,
         r => r,
-    }
-}
-
-/// a·b + c, fused where `F` (in a function compiled with FMA; elsewhere `mul_add` would be
-/// a slow library call).
-#[inline(always)]
-fn madd<const F: bool>(a: f64, b: f64, c: f64) -> f64 {
-    if F {
-        a.mul_add(b, c)
-    } else {
-        a * b + c
     }
 }
 

@@ -30,7 +30,7 @@ use crate::error::Result;
 use crate::potential::Potential;
 use crate::stop::StopFlag;
 use crate::sum::NeumaierSum;
-use expansion::{Lane, Tables, LANES};
+use expansion::{Lane, LaneBuf, Tables, LANES};
 use harmonic::{Harmonic, Shift};
 use near::{Coords, NearConsts};
 use rayon::prelude::*;
@@ -418,14 +418,12 @@ impl FarField {
         self.tol
     }
 
-    /// Scratch `Lane`s for the solid harmonics' P2M and L2P by lanes (none for Taylor).
-    fn lanes_scratch(&self) -> Vec<Lane> {
-        match &self.scheme {
-            Scheme::Taylor(_) => Vec::new(),
-            Scheme::Harmonic(h) => {
-                vec![[0.0; LANES]; h.lanes_scratch().max(rot_buffers_len(h))]
-            }
-        }
+    /// Scratch `Lane`s for P2M and L2P by lanes.
+    fn lanes_scratch(&self) -> LaneBuf {
+        LaneBuf::zeroed(match &self.scheme {
+            Scheme::Taylor(t) => 2 * t.nt,
+            Scheme::Harmonic(h) => h.lanes_scratch().max(rot_buffers_len(h)),
+        })
     }
 
     /// A specific near-field kernel (tests compare them).
@@ -570,13 +568,8 @@ impl FarField {
                         let nd = &tree.nodes[a + k];
                         match &self.scheme {
                             Scheme::Taylor(t) if nd.leaf() => {
-                                for p in nd.start as usize..nd.end as usize {
-                                    let y = xs.point(p);
-                                    t.powers([0, 1, 2].map(|c| nd.center[c] - y[c]), u);
-                                    for (mi, ui) in m.iter_mut().zip(u.iter()) {
-                                        *mi += ui;
-                                    }
-                                }
+                                let (s, e) = (nd.start as usize, nd.end as usize);
+                                p2m_leaf_taylor(self.isa, t, xs, s, e, nd.center, m, ul)
                             }
                             Scheme::Taylor(t) => {
                                 for ch in nd.first_child..nd.first_child + nd.children as u32 {
@@ -616,7 +609,7 @@ impl FarField {
         let mut loc = vec![0.0; tree.nodes.len() * nt];
         if let Scheme::Harmonic(h) = &self.scheme {
             loc.par_chunks_mut(nt).enumerate().for_each_init(
-                || vec![[0.0; LANES]; rot_buffers_len(h)],
+                || LaneBuf::zeroed(rot_buffers_len(h)),
                 |scratch, (ti, l)| {
                     let src = lists.m2l.of(ti);
                     if !src.is_empty() && !stop.is_set() {
@@ -638,9 +631,9 @@ impl FarField {
             loc.par_chunks_mut(nt).enumerate().for_each_init(
                 || {
                     (
-                        vec![[0.0; LANES]; nt],
-                        vec![[0.0; LANES]; nt],
-                        vec![[0.0; LANES]; nt],
+                        LaneBuf::zeroed(nt),
+                        LaneBuf::zeroed(nt),
+                        LaneBuf::zeroed(nt),
                     )
                 },
                 |(mu, d, acc), (ti, l)| {
@@ -673,7 +666,7 @@ impl FarField {
                         .collect();
                     debug_assert!(rest.is_empty());
                     jobs.into_par_iter().for_each_init(
-                        || vec![[0.0; LANES]; rot_buffers_len(h)],
+                        || LaneBuf::zeroed(rot_buffers_len(h)),
                         |scratch, (job, lc)| l2l_batch(self.isa, h, tree, &job, lc, scratch),
                     );
                 }
@@ -708,7 +701,7 @@ impl FarField {
         src: &[u32],
         tree: &Tree,
         mom: &[f64],
-        (mu, d, acc): (&mut Vec<Lane>, &mut Vec<Lane>, &mut Vec<Lane>),
+        (mu, d, acc): (&mut [Lane], &mut [Lane], &mut [Lane]),
         l: &mut [f64],
     ) {
         let Scheme::Taylor(tables) = &self.scheme else {
@@ -849,8 +842,8 @@ impl FarField {
             rg = d;
         }
         parts.into_par_iter().for_each_init(
-            || (vec![0.0; self.scheme.scratch()], self.lanes_scratch()),
-            |(u, ul), (l, ph, gr)| {
+            || self.lanes_scratch(),
+            |ul, (l, ph, gr)| {
                 if stop.is_set() {
                     return;
                 }
@@ -860,10 +853,7 @@ impl FarField {
                 // The far field's (φ, ∇φ) into ph, gr, then the near field's added.
                 match &self.scheme {
                     Scheme::Taylor(t) => {
-                        for k in 0..e - s {
-                            let y = xs.point(s + k);
-                            (ph[k], gr[k]) = t.l2p(lo, [0, 1, 2].map(|c| y[c] - nd.center[c]), u);
-                        }
+                        l2p_leaf_taylor(self.isa, t, lo, xs, s, nd.center, ph, gr, ul)
                     }
                     Scheme::Harmonic(h) => {
                         l2p_leaf(self.isa, h, self.c, lo, xs, s, nd.center, ph, gr, ul)
@@ -1280,9 +1270,60 @@ multiversion! {
         mu: &[Lane],
         d: &mut [Lane],
         acc: &mut [Lane],
-    ) {
+    ), lanes L in lanes64 {
         t.derivatives(c, nu, r, d);
-        t.m2l(mu, d, acc);
+        t.m2l::<{ <L as Lanes>::FUSED }>(mu, d, acc);
+    }
+}
+
+multiversion! {
+    /// Cartesian P2M of a leaf's points `s..e` (positions) about `center`, `LANES` at a
+    /// time, added to `mom`; `scratch` holds 2·nt lanes.
+    fn p2m_leaf_taylor(
+        t: &Tables,
+        xs: &Coords,
+        s: usize,
+        e: usize,
+        center: [f64; 3],
+        mom: &mut [f64],
+        scratch: &mut [Lane],
+    ) {
+        let (acc, u) = scratch.split_at_mut(t.nt);
+        acc.iter_mut().for_each(|a| *a = [0.0; LANES]);
+        for j in (s..e).step_by(LANES) {
+            let count = (e - j).min(LANES);
+            let w = std::array::from_fn(|l| if l < count { 1.0 } else { 0.0 });
+            t.p2m_lanes(&w, &offsets(xs, j, count, center), acc, u);
+        }
+        for (m, a) in mom.iter_mut().zip(acc.iter()) {
+            *m += a.iter().sum::<f64>();
+        }
+    }
+}
+
+multiversion! {
+    /// Cartesian L2P of the local `lo` at the leaf's points from position `s` about
+    /// `center`, into `ph`, `gr` (one entry per point), `LANES` at a time.
+    fn l2p_leaf_taylor(
+        t: &Tables,
+        lo: &[f64],
+        xs: &Coords,
+        s: usize,
+        center: [f64; 3],
+        ph: &mut [f64],
+        gr: &mut [[f64; 3]],
+        scratch: &mut [Lane],
+    ), lanes L in lanes64 {
+        let len = ph.len();
+        for k0 in (0..len).step_by(LANES) {
+            let count = (len - k0).min(LANES);
+            let v = offsets(xs, s + k0, count, center);
+            let (pf, gf) = t.l2p_lanes::<{ <L as Lanes>::FUSED }>(lo, &v, scratch);
+            for l in 0..count {
+                ph[k0 + l] = pf[l];
+                gr[k0 + l] = [0, 1, 2].map(|d| gf[d][l]);
+            }
+        }
     }
 }
 
