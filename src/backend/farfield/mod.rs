@@ -7,8 +7,8 @@
 //!   r_T + r_S < θ·d (radii about each node's own points).
 //! * Coulomb (α = 1): solid-harmonic multipole and local expansions of degree p
 //!   ([`harmonic`]), θ = 0.45, M2L, M2M and L2L by rotation to the z axis (O(p³)). Any
-//!   other α: Cartesian Taylor expansions of order p ([`expansion`]), θ = 0.25 (as
-//!   accurate at equal p, but O(p⁶) per M2L, rounding near 3e-10).
+//!   other α: Cartesian Taylor expansions of order p ([`expansion`]), θ = 0.3 or 0.25 by
+//!   the tolerance (O(p⁶) per M2L, rounding near 3e-10).
 //! * The near field (leaf pairs that fail the test) on the f64 SIMD pair terms of
 //!   `cpu-f64-simd` ([`near`]), each pair once (the lists are symmetric).
 //! * Every sum in a fixed order (per target box and leaf, whatever thread runs it): the bits
@@ -137,7 +137,8 @@ impl Params {
         })
     }
 
-    /// Cartesian Taylor terms (any α): θ = 0.25, leaves of 48, p from the tolerance.
+    /// Cartesian Taylor terms (any α): p from the tolerance, at θ = 0.3 with leaves of 96
+    /// where that takes p ≤ 12 (tol ≥ 1e-7), and θ = 0.25 with leaves of 48 below.
     /// Calibrated in tests/farfield.rs, where the error at each tolerance is measured
     /// against all pairs.
     pub fn for_tol(tol: f64) -> std::result::Result<Params, FarFieldError> {
@@ -145,17 +146,24 @@ impl Params {
             return Err(FarFieldError::Tol(tol));
         }
         // Measured on LP, random and clustered sets (`examples/farfield_params`, Riesz
-        // s = 0.5 and 1.5, against the sum at p + 3): the tangential error is worst on LP at
-        // s = 1.5 and grows with N, ≈ 0.105·θ^p at N = 10⁶ with θ = 0.25 and leaves of 48
-        // (9.9e-8 at p = 10; ≈ 7e-8 at 3·10⁵, 2e-8 at 10⁵), down to a floor near 3e-10
-        // where the Cartesian terms' cancellation costs the digits. Leaves of 32, 64 and 96
-        // measured 1.2–1.35× slower at 10⁵.
-        let theta: f64 = 0.25;
-        let p = ((tol / 0.105).ln() / theta.ln()).ceil().clamp(3.0, 16.0) as usize;
+        // s = 0.5 and 1.5, against the sum at p + 2 or 3): the tangential error is worst on
+        // LP at s = 1.5 and grows with N. At N = 10⁶ it is ≈ 0.105·0.25^p with θ = 0.25 and
+        // leaves of 48 (9.9e-8 at p = 10, 2.9e-8 at 11; ≈ 7e-8 at 3·10⁵, 2e-8 at 10⁵), down
+        // to a floor near 3e-10 where the Cartesian terms' cancellation costs the digits,
+        // and ≤ 0.11·0.3^p with θ = 0.3 and leaves of 96 (1.9e-7 / 3.3e-8 / 1.5e-8 at
+        // p = 11 / 12 / 13; the clustered set at 10⁵, s = 0.5: 1.25e-8 at 12). Since the
+        // translations were blocked (stop 43) the wider opening is 14 % faster at 10⁵ for
+        // tol 1e-6 and 1e-7; at 1e-8 (p = 14 against 12) it is not.
+        let (theta, c, leaf): (f64, f64, usize) = if tol >= 1e-7 {
+            (0.3, 0.11, 96)
+        } else {
+            (0.25, 0.105, 48)
+        };
+        let p = ((tol / c).ln() / theta.ln()).ceil().clamp(3.0, 16.0) as usize;
         Ok(Params {
             p,
             theta,
-            leaf: 48,
+            leaf,
             adaptive: false,
         })
     }
@@ -176,9 +184,9 @@ impl Params {
 /// * against exact sums at `k` evenly spaced targets: exact, but a sample misses the worst
 ///   points where they are few (at N = 300 002 on LP the sample saw 1/25 of the true maximum);
 /// * against a reference evaluation at `reference_p` degrees, at every target: the
-///   truncation error falls by ≈ 0.44 per degree (solid harmonics; 0.25 for the Cartesian
-///   terms), so the reference's own error is ≈ 8 % of the evaluation's (6 % for the
-///   Cartesian terms) and the difference is the evaluation's error at every point, to that.
+///   truncation error falls by ≈ 0.44 per degree (solid harmonics; θ for the Cartesian
+///   terms), so the reference's own error is ≈ 8 % of the evaluation's (6–9 % for
+///   the Cartesian terms) and the difference is the evaluation's error at every point, to that.
 ///   Where [`MAX_P`] leaves fewer degrees the difference is scaled up by 1/(1 − ρ^(rp − p));
 ///   at `MAX_P` itself there is no reference and only the sample. Near the Cartesian terms' rounding floor (≈ 3e-10)
 ///   the reference's own error is no longer small.
@@ -879,7 +887,7 @@ impl FarField {
         // Degrees above p for the reference, and the truncation error's fall per degree.
         let (step, rho) = match self.scheme {
             Scheme::Harmonic(_) => (3, COULOMB_FALL),
-            Scheme::Taylor(_) => (2, 0.25),
+            Scheme::Taylor(_) => (2, self.params.theta),
         };
         let rp = (self.params.p + step).min(MAX_P);
         let (reference_p, reference_tangential, reference_energy) = if rp > self.params.p {
