@@ -93,12 +93,10 @@ pub struct Tables {
     /// Per block, from its `start`, for each of its n the indices of n + k (a padded
     /// block's spare columns repeat its last k).
     m2l_idx: Vec<[u16; CHAINS]>,
-    /// M2M: (a, b − a) with a ≤ b, grouped by b from `m2m_start[b]`.
-    m2m: Vec<(u16, u16)>,
-    m2m_start: Vec<u32>,
-    /// L2L: (b, b − a) with b ≥ a, grouped by a from `l2l_start[a]`.
-    l2l: Vec<(u16, u16)>,
-    l2l_start: Vec<u32>,
+    /// M2M: for each b, (a, b − a) with a ≤ b.
+    m2m: Grouped,
+    /// L2L: for each a, (b, b − a) with b ≥ a.
+    l2l: Grouped,
     /// Terms of degree < p; for each, the indices of j + e_x, j + e_y, j + e_z (the
     /// gradient of Σ_k L_k u_k is Σ_j L_{j+e_i} u_j).
     below: usize,
@@ -176,28 +174,24 @@ impl Tables {
                 }
             }
         }
-        let le = |a: &[u8; 3], b: &[u8; 3]| (0..3).all(|j| a[j] <= b[j]);
-        let diff = |a: &[u8; 3], b: &[u8; 3]| idx([0, 1, 2].map(|j| b[j] as i32 - a[j] as i32));
-        let (mut m2m, mut m2m_start) = (Vec::new(), Vec::new());
-        for b in &mi {
-            m2m_start.push(m2m.len() as u32);
-            for (ai, a) in mi.iter().enumerate() {
-                if le(a, b) {
-                    m2m.push((ai as u16, diff(a, b)));
+        // The pairs a ≤ b (componentwise) grouped by b (M2M) or by a (L2L): for each, the
+        // other side's index and that of b − a.
+        let shifts = |by_b: bool| {
+            let mut g = Grouped::default();
+            for o in &mi {
+                g.start.push(g.items.len() as u32);
+                for (ii, i) in mi.iter().enumerate() {
+                    let (a, b) = if by_b { (i, o) } else { (o, i) };
+                    if (0..3).all(|j| a[j] <= b[j]) {
+                        let d = idx([0, 1, 2].map(|j| b[j] as i32 - a[j] as i32));
+                        g.items.push((ii as u16, d));
+                    }
                 }
             }
-        }
-        m2m_start.push(m2m.len() as u32);
-        let (mut l2l, mut l2l_start) = (Vec::new(), Vec::new());
-        for a in &mi {
-            l2l_start.push(l2l.len() as u32);
-            for (bi, b) in mi.iter().enumerate() {
-                if le(a, b) {
-                    l2l.push((bi as u16, diff(a, b)));
-                }
-            }
-        }
-        l2l_start.push(l2l.len() as u32);
+            g.start.push(g.items.len() as u32);
+            g
+        };
+        let (m2m, l2l) = (shifts(true), shifts(false));
         let below = nt - (p + 1) * (p + 2) / 2;
         let plus = mi[..below]
             .iter()
@@ -213,9 +207,7 @@ impl Tables {
             m2l,
             m2l_idx,
             m2m,
-            m2m_start,
             l2l,
-            l2l_start,
             below,
             plus,
         }
@@ -312,27 +304,13 @@ impl Tables {
     /// Multipole of child `mc` shifted by v = c_P − c_C, added to `mp`; `u` is scratch (nt).
     pub fn m2m(&self, mc: &[f64], v: [f64; 3], mp: &mut [f64], u: &mut [f64]) {
         self.powers(v, u);
-        for (b, m) in mp.iter_mut().enumerate() {
-            let terms = &self.m2m[self.m2m_start[b] as usize..self.m2m_start[b + 1] as usize];
-            *m += chained(
-                terms
-                    .iter()
-                    .map(|&(a, ba)| (mc[a as usize], u[ba as usize])),
-            );
-        }
+        self.m2m.apply(mc, u, mp);
     }
 
     /// Local of the parent `lp` shifted by v = c_C − c_P, added to `lc`; `u` is scratch.
     pub fn l2l(&self, lp: &[f64], v: [f64; 3], lc: &mut [f64], u: &mut [f64]) {
         self.powers(v, u);
-        for (a, l) in lc.iter_mut().enumerate() {
-            let terms = &self.l2l[self.l2l_start[a] as usize..self.l2l_start[a + 1] as usize];
-            *l += chained(
-                terms
-                    .iter()
-                    .map(|&(b, ba)| (lp[b as usize], u[ba as usize])),
-            );
-        }
+        self.l2l.apply(lp, u, lc);
     }
 
     /// Adds to `acc` (nt lanes) the powers u_n(c − y) of the points y at offsets `v` = y − c
@@ -380,12 +358,25 @@ impl Tables {
     }
 }
 
-/// Σ a·b over `terms` in two interleaved sums (a scalar chain waits on the adder).
-#[inline(always)]
-fn chained(terms: impl Iterator<Item = (f64, f64)>) -> f64 {
-    let mut s = [0.0; 2];
-    for (i, (a, b)) in terms.enumerate() {
-        s[i & 1] += a * b;
+/// A shift's terms, grouped by output: `items[start[o]..start[o + 1]]` are output o's
+/// (input index, power index).
+#[derive(Clone, Default)]
+struct Grouped {
+    items: Vec<(u16, u16)>,
+    start: Vec<u32>,
+}
+
+impl Grouped {
+    /// out_o += Σ input_i·u_d over output o's terms, in two interleaved sums (one scalar
+    /// chain would wait on the adder).
+    fn apply(&self, input: &[f64], u: &[f64], out: &mut [f64]) {
+        for (o, y) in out.iter_mut().enumerate() {
+            let terms = &self.items[self.start[o] as usize..self.start[o + 1] as usize];
+            let mut s = [0.0; 2];
+            for (t, &(i, d)) in terms.iter().enumerate() {
+                s[t & 1] += input[i as usize] * u[d as usize];
+            }
+            *y += s[0] + s[1];
+        }
     }
-    s[0] + s[1]
 }
