@@ -1236,14 +1236,29 @@ multiversion! {
         gr: &mut [[f64; 3]],
         scratch: &mut [Lane],
     ) {
-        let len = ph.len();
-        for k0 in (0..len).step_by(LANES) {
-            let count = (len - k0).min(LANES);
-            let (pf, gf) = h.l2p_lanes(lo, &offsets(xs, s + k0, count, center), scratch);
-            for l in 0..count {
-                ph[k0 + l] = c * pf[l];
-                gr[k0 + l] = [0, 1, 2].map(|d| c * gf[d][l]);
-            }
+        l2p_points(xs, s, center, c, ph, gr, |v| h.l2p_lanes(lo, v, scratch));
+    }
+}
+
+/// A leaf's L2P, `LANES` points at a time: `lanes` takes the offsets of the points at
+/// positions `s..` from `center` and gives their (φ, ∇φ), stored times `c` into `ph`, `gr`.
+#[inline(always)]
+fn l2p_points(
+    xs: &Coords,
+    s: usize,
+    center: [f64; 3],
+    c: f64,
+    ph: &mut [f64],
+    gr: &mut [[f64; 3]],
+    mut lanes: impl FnMut(&[Lane; 3]) -> (Lane, [Lane; 3]),
+) {
+    let len = ph.len();
+    for k0 in (0..len).step_by(LANES) {
+        let count = (len - k0).min(LANES);
+        let (pf, gf) = lanes(&offsets(xs, s + k0, count, center));
+        for l in 0..count {
+            ph[k0 + l] = c * pf[l];
+            gr[k0 + l] = [0, 1, 2].map(|d| c * gf[d][l]);
         }
     }
 }
@@ -1322,16 +1337,10 @@ multiversion! {
         gr: &mut [[f64; 3]],
         scratch: &mut [Lane],
     ), lanes L in lanes64 {
-        let len = ph.len();
-        for k0 in (0..len).step_by(LANES) {
-            let count = (len - k0).min(LANES);
-            let v = offsets(xs, s + k0, count, center);
-            let (pf, gf) = t.l2p_lanes::<{ <L as Lanes>::FUSED }>(lo, &v, scratch);
-            for l in 0..count {
-                ph[k0 + l] = pf[l];
-                gr[k0 + l] = [0, 1, 2].map(|d| gf[d][l]);
-            }
-        }
+        // The kernel's constant is in the local already (the derivatives carry it).
+        l2p_points(xs, s, center, 1.0, ph, gr, |v| {
+            t.l2p_lanes::<{ <L as Lanes>::FUSED }>(lo, v, scratch)
+        });
     }
 }
 

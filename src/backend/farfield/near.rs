@@ -30,11 +30,6 @@ impl Coords {
             }),
         }
     }
-
-    #[inline(always)]
-    pub fn point(&self, p: usize) -> [f64; 3] {
-        [self.c[0][p], self.c[1][p], self.c[2][p]]
-    }
 }
 
 /// The kernel constants for a β = 0 potential: (constants, integer α with its own kernel or
